@@ -7,6 +7,13 @@ model (the Fig. 8 cascade with Table 2 values, closed loop) and time grid.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread, set before numpy loads: OpenBLAS's idle threads spin after
+# each call, and on a 2-core machine they slowed both sides of the comparison
+# (python-control 23.4 -> 20.3 ms, the linked step 0.200 -> 0.181 ms with it).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import statistics
 import time
@@ -95,7 +102,8 @@ def main() -> None:
     print(f"step_python_api_ms paper-rigid 2000 ticks {o * 1e3:.3f}")
     print(f"python_control_forced_response_ms 2000 points {c * 1e3:.3f}")
     print(f"native_lockstep_loop_ms 2000 ticks {statistics.median(native) * 1e3:.3f}")
-    print(f"speedup {c / o:.1f}x (goal >= 150x); max |x_rig - x_control| = {diff:.3e} m")
+    print(f"speedup {c / o:.1f}x (goal >= 150x); max |x_rig - x_control| = {diff:.3e} m; "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
 
 
 if __name__ == "__main__":

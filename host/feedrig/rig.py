@@ -380,7 +380,9 @@ class Rig:
         ran = 0
         if pre_trigger:  # hold at rest while the pre-trigger samples fill
             ran += link.run_ticks(pre_trigger * decimation, stop_on_fault)
-        _raise_refusal(link.start_move(test.kind, **test.move_args()), DriveError)
+        a = test.move_args()  # positional: keyword parsing is a measurable part of a linked run
+        _raise_refusal(link.start_move(test.kind, a["amplitude_m"], a["duration_s"], a.get("frequency_hz", 0.0),
+                                       a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0)), DriveError)
         ran += link.run_ticks(n_ticks, stop_on_fault)
         status = link.status()
         faults = list(status["faults"])

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <utility>
 
@@ -26,50 +27,120 @@ constexpr double kPi = 3.14159265358979323846;
 
 // x_next[0..NX) = [ad bd] [x; u] with m the packed, zero-padded, column-major
 // matrix (leading dimension LD = round4(NX), NC = round4(NX + 4) columns), for
-// a plant of N modes (NX = 2N + 2 states). The sizes are compile-time constants
-// so each mode count gets a fully unrolled kernel with the accumulator in
-// registers; `out` may be `x`. Four columns at a time into a row-block
-// accumulator: the per-element operation order is fixed, so the result does
-// not depend on the vector width the compiler picks. Built for AVX2 and
-// baseline x86-64 (picked at load time) where the compiler supports it; FMA is
-// never enabled, so both clones round identically.
-template <int N>
+// a plant of N modes (NX = 2N + 2 states), reading only the first NU inputs
+// (the others are zero). The sizes are compile-time constants so each
+// (N, NU) gets a fully unrolled kernel with the accumulator in registers;
+// `out` may be `x`. Four columns at a time into a row-block accumulator:
+// acc += ((c0 v0 + c1 v1) + c2 v2) + c3 v3, the per-element operation order
+// fixed, so the result does not depend on the vector width the compiler picks.
+// Built for AVX2 and baseline x86-64 (picked at load time) where the compiler
+// supports it; FMA is never enabled, so both clones round identically.
+//
+// Why leaving inputs out (and the zero padding) changes no bit: the
+// accumulator starts at +0 and, in round-to-nearest, a sum is -0 only when both
+// addends are -0, so it is never -0; a dropped term c * 0 is +-0, and p + (+-0)
+// equals p for every p except p = -0, where the block's p then goes into an
+// accumulator that is never -0, giving the same sum either way. So the NU = 1
+// kernel returns exactly what the NU = 4 kernel returns when u[1..3] are zero.
+// Four doubles as one vector (GCC/Clang vector extension: element-wise IEEE
+// arithmetic, no contraction into FMA since no clone enables FMA). may_alias:
+// it reads and writes double arrays.
+typedef double V4 __attribute__((vector_size(32), may_alias));
+
+// Column C of [x; u] (C < NX: a state, else an input).
+template <int NX, int C>
+inline double column_value(const double* x, const double* u) {
+  if constexpr (C < NX) {
+    return x[C];
+  } else {
+    return u[C - NX];
+  }
+}
+
+// acc += the block of K (1..4) columns from C: ((c0 v0 + c1 v1) + c2 v2) + c3 v3,
+// rows four at a time (RB row blocks).
+template <int NX, int RB, int C, int K>
+inline void add_block(const V4* __restrict m, const double* x, const double* __restrict u,
+                      V4* __restrict acc) {
+  static_assert(K >= 1 && K <= 4 && C % 4 == 0, "blocks of up to 4 columns from a multiple of 4");
+  const double s0 = column_value<NX, C>(x, u);
+  const double s1 = K > 1 ? column_value<NX, C + (K > 1 ? 1 : 0)>(x, u) : 0.0;
+  const double s2 = K > 2 ? column_value<NX, C + (K > 2 ? 2 : 0)>(x, u) : 0.0;
+  const double s3 = K > 3 ? column_value<NX, C + (K > 3 ? 3 : 0)>(x, u) : 0.0;
+  const V4 v0 = {s0, s0, s0, s0}, v1 = {s1, s1, s1, s1}, v2 = {s2, s2, s2, s2}, v3 = {s3, s3, s3, s3};
+  const V4* __restrict c0 = m + C * RB;
+  for (int j = 0; j < RB; ++j) {
+    V4 p = c0[j] * v0;
+    if constexpr (K > 1) p = p + c0[RB + j] * v1;
+    if constexpr (K > 2) p = p + c0[2 * RB + j] * v2;
+    if constexpr (K > 3) p = p + c0[3 * RB + j] * v3;
+    acc[j] += p;
+  }
+}
+
+template <int N, int NU>
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-void step_kernel(const double* __restrict m, const double* x, const double* __restrict u,
-                 double* out) {
+void step_kernel(const double* __restrict m_in, const double* x_in, const double* __restrict u,
+                 double* out_in) {
+  static_assert(NU >= 1 && NU <= kNumInputs, "the voltage input is always read");
   constexpr int kNx = 2 * N + 2;
-  constexpr int kLd = detail::round4(kNx);
-  constexpr int kNc = detail::round4(kNx + kNumInputs);
-  alignas(32) double v[kNc];
-  for (int c = 0; c < kNx; ++c) v[c] = x[c];
-  for (int c = 0; c < kNumInputs; ++c) v[kNx + c] = u[c];
-  for (int c = kNx + kNumInputs; c < kNc; ++c) v[c] = 0.0;
-  alignas(32) double acc[kLd];
-  for (int r = 0; r < kLd; ++r) acc[r] = 0.0;
-  for (int c = 0; c < kNc; c += 4) {
-    const double x0 = v[c], x1 = v[c + 1], x2 = v[c + 2], x3 = v[c + 3];
-    const double* __restrict c0 = m + c * kLd;
-    const double* __restrict c1 = c0 + kLd;
-    const double* __restrict c2 = c1 + kLd;
-    const double* __restrict c3 = c2 + kLd;
-    for (int r = 0; r < kLd; ++r) {
-      acc[r] += ((c0[r] * x0 + c1[r] * x1) + c2[r] * x2) + c3[r] * x3;
+  constexpr int kRb = detail::round4(kNx) / 4;  // row blocks of 4 (the leading dimension / 4)
+  // m: 64-byte aligned (PackedSystem); x and out: 32-byte aligned (Plant::x_), so
+  // every vector move is whole (generic tuning splits unaligned 256-bit ones,
+  // and a split store cannot forward to the next tick's whole load)
+  const V4* __restrict m = static_cast<const V4*>(__builtin_assume_aligned(m_in, 64));
+  const double* x = static_cast<const double*>(__builtin_assume_aligned(x_in, 32));
+  double* out = static_cast<double*>(__builtin_assume_aligned(out_in, 32));
+  V4 acc[kRb];
+  for (int j = 0; j < kRb; ++j) acc[j] = V4{0.0, 0.0, 0.0, 0.0};
+  // the blocks of states alone, read straight from x (a copy of x and u into
+  // one array would be stored as scalars and loaded wide: a store-forwarding
+  // stall every tick)
+  constexpr int kStateCols = kNx / 4 * 4;
+  for (int c = 0; c < kStateCols; c += 4) {
+    const double s0 = x[c], s1 = x[c + 1], s2 = x[c + 2], s3 = x[c + 3];
+    const V4 x0 = {s0, s0, s0, s0}, x1 = {s1, s1, s1, s1}, x2 = {s2, s2, s2, s2}, x3 = {s3, s3, s3, s3};
+    const V4* __restrict c0 = m + c * kRb;
+    for (int j = 0; j < kRb; ++j) {
+      acc[j] += ((c0[j] * x0 + c0[kRb + j] * x1) + c0[2 * kRb + j] * x2) + c0[3 * kRb + j] * x3;
     }
   }
-  for (int r = 0; r < kNx; ++r) out[r] = acc[r];
+  // then the last states with the inputs read (1..7 columns, one or two blocks);
+  // the inputs past NU are zero terms, left out
+  constexpr int kTail = kNx + NU - kStateCols;
+  add_block<kNx, kRb, kStateCols, (kTail < 4 ? kTail : 4)>(m, x, u, acc);
+  if constexpr (kTail > 4) {
+    add_block<kNx, kRb, kStateCols + 4, kTail - 4>(m, x, u, acc);
+  }
+  // whole vectors out, then the last two states (NX = 2N + 2 is even) if NX % 4 == 2
+  V4* outv = reinterpret_cast<V4*>(out);
+  for (int j = 0; j < kNx / 4; ++j) outv[j] = acc[j];
+  if constexpr (kNx % 4 != 0) {
+    static_assert(kNx % 4 == 2, "an even state count");
+    out[kNx - 2] = acc[kRb - 1][0];
+    out[kNx - 1] = acc[kRb - 1][1];
+  }
 }
 
-template <int... I>
+template <int NU, int... I>
 constexpr std::array<detail::StepKernel, sizeof...(I)> kernel_table(std::integer_sequence<int, I...>) {
-  return {&step_kernel<I + 1>...};
+  return {&step_kernel<I + 1, NU>...};
 }
 
-detail::StepKernel kernel_for(int n_modes) {
-  static constexpr auto table = kernel_table(std::make_integer_sequence<int, kMaxModes>{});
-  return table[static_cast<std::size_t>(n_modes - 1)];
+}  // namespace
+
+namespace detail {
+StepKernel kernel_for(int n_modes, bool voltage_only) {
+  static constexpr auto one = kernel_table<1>(std::make_integer_sequence<int, kMaxModes>{});
+  static constexpr auto all = kernel_table<kNumInputs>(std::make_integer_sequence<int, kMaxModes>{});
+  if (n_modes < 1 || n_modes > kMaxModes) return nullptr;
+  return (voltage_only ? one : all)[static_cast<std::size_t>(n_modes - 1)];
 }
+}  // namespace detail
+
+namespace {
 
 // sum_k phi[k] q[k], k = 0..n-1, in index order.
 double dot_in_order(const ModeVector& phi, const double* q, int n) {
@@ -273,8 +344,12 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   ifm_sigma_ = cfg_.interferometer.noise_sigma_m;
   ifm_div_ = cfg_.interferometer.divider;
 
-  kernel_ = kernel_for(n_);
+  force_inputs_ = ripple_a_ > 0.0 || coulomb_n_ > 0.0;
+  kernel_v_ = detail::kernel_for(n_, true);
+  kernel_all_ = detail::kernel_for(n_, false);
   x_ = StateVector::Zero(nx_);
+  static_assert(alignof(Plant) >= 32, "the kernel assumes a 32-byte aligned state");
+  require(reinterpret_cast<std::uintptr_t>(x_.data()) % 32 == 0, "state storage is not 32-byte aligned");
   reset(cfg_.interferometer.seed);
 }
 
@@ -334,7 +409,12 @@ void Plant::step(const fr_actuation_t& act) {
   }
   last_coulomb_n_ = u[3];
 
-  kernel_((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
+  // no force input (no ripple or friction in the rig, no external force): the
+  // kernel that reads the voltage alone, bit for bit what the full one gives
+  // (see step_kernel). Chosen on the configuration, not on this tick's values,
+  // so the branch does not flip between two large kernels in a moving rig.
+  const detail::StepKernel k = (!force_inputs_ && f_ext_ == 0.0) ? kernel_v_ : kernel_all_;
+  k((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
   if (no_lag_ && on) x_[ii + 1] = u[0];
   encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);
 

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <new>
 #include <vector>
@@ -580,4 +581,55 @@ TEST_CASE("every mode count 1..kMaxModes steps by its discrete matrices and read
     CHECK(s.aux_pos_m == Approx(mm.shapes["mirror"].dot(expect.head(n))).epsilon(1e-13));
     CHECK(s.current_a == Approx(expect[2 * n]).epsilon(1e-13));
   }
+}
+
+TEST_CASE("the voltage-only kernels return bit for bit what the full kernels return with no force input",
+          "[plant]") {
+  // Plant::step uses the voltage-only kernel when the rig has no ripple or
+  // friction and no external force is set; it must change no bit of a trace.
+  std::uint64_t s = 12345;
+  auto next = [&s]() {  // a spread of magnitudes and signs, exact zeros and -0 among them
+    s = s * 6364136223846793005ULL + 1442695040888963407ULL;
+    const int pick = static_cast<int>((s >> 33) % 8);
+    const double mag = std::ldexp(static_cast<double>(s >> 11) * 0x1.0p-53, static_cast<int>((s >> 20) % 40) - 20);
+    if (pick == 0) return 0.0;
+    if (pick == 1) return -0.0;
+    return (s >> 62) & 1 ? -mag : mag;
+  };
+  for (int n = 1; n <= kMaxModes; ++n) {
+    INFO("modes " << n);
+    const detail::StepKernel one = detail::kernel_for(n, true);
+    const detail::StepKernel all = detail::kernel_for(n, false);
+    REQUIRE(one != nullptr);
+    REQUIRE(all != nullptr);
+    REQUIRE(one != all);
+    const int nx = 2 * n + 2;
+    alignas(64) detail::PackedSystem pk;
+    for (int c = 0; c < nx + kNumInputs; ++c) {
+      for (int r = 0; r < nx; ++r) pk.m[static_cast<std::size_t>(c * detail::round4(nx) + r)] = next();
+    }
+    for (int trial = 0; trial < 50; ++trial) {
+      alignas(32) double x[kMaxStates + 2];
+      for (int r = 0; r < nx; ++r) x[r] = next();
+      const double u[kNumInputs] = {next(), trial % 2 ? 0.0 : -0.0, 0.0, trial % 3 ? -0.0 : 0.0};
+      alignas(32) double a[kMaxStates + 2], b[kMaxStates + 2];
+      a[nx] = b[nx] = 7.0;  // past the state: must stay untouched
+      one(pk.m.data(), x, u, a);
+      all(pk.m.data(), x, u, b);
+      for (int r = 0; r < nx; ++r) {
+        INFO("state " << r);
+        REQUIRE(std::signbit(a[r]) == std::signbit(b[r]));
+        REQUIRE(std::memcmp(&a[r], &b[r], sizeof a[r]) == 0);
+      }
+      REQUIRE(a[nx] == 7.0);
+      REQUIRE(b[nx] == 7.0);
+      // and in place (out == x), as Plant::step calls it
+      alignas(32) double y[kMaxStates + 2];
+      std::memcpy(y, x, sizeof x);
+      one(pk.m.data(), y, u, y);
+      REQUIRE(std::memcmp(y, a, sizeof(double) * static_cast<std::size_t>(nx)) == 0);
+    }
+  }
+  REQUIRE(detail::kernel_for(0, true) == nullptr);
+  REQUIRE(detail::kernel_for(kMaxModes + 1, false) == nullptr);
 }

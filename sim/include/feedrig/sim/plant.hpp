@@ -72,6 +72,9 @@ struct alignas(64) PackedSystem {
 };
 // The per-tick update x_next = [ad bd] [x; u] for one mode count (plant.cpp).
 using StepKernel = void (*)(const double* packed, const double* x, const double* u, double* x_next);
+// The kernel for n_modes (1..kMaxModes, else nullptr): voltage_only reads u[0]
+// alone and returns bit for bit what the full kernel returns when u[1..3] are 0.
+StepKernel kernel_for(int n_modes, bool voltage_only);
 }  // namespace detail
 
 struct MotorConfig {
@@ -209,7 +212,8 @@ class Plant {
   detail::PackedSystem pk_on_, pk_off_;
   int ld_ = 0;     // packed leading dimension, round4(nx)
   int ncols_ = 0;  // packed columns, round4(nx + kNumInputs)
-  detail::StepKernel kernel_ = nullptr;  // unrolled for n_ modes
+  detail::StepKernel kernel_v_ = nullptr;    // unrolled for n_ modes, voltage input only
+  detail::StepKernel kernel_all_ = nullptr;  // unrolled for n_ modes, all inputs
   // Guide velocity at the end of a tick = cv_ad . x + cv_bd . u (per system).
   StateVector cv_ad_on_, cv_ad_off_;
   InputVector cv_bd_on_, cv_bd_off_;
@@ -226,13 +230,16 @@ class Plant {
   double ripple_phase_ = 0.0;
   double coulomb_n_ = 0.0;
   bool no_lag_ = false;
+  bool force_inputs_ = false;  // ripple or Coulomb friction configured
   double enc_res_ = 0.0;
   double ifm_res_ = 0.0;
   double ifm_sigma_ = 0.0;
   std::uint32_t ifm_div_ = 1;
   std::uint32_t ifm_countdown_ = 1;  // ticks to the next interferometer reading
 
-  StateVector x_;
+  // 32-byte aligned for the kernel's whole-vector loads and stores (Eigen's own
+  // alignment is 16 in a build without AVX); the storage is the object's start
+  alignas(32) StateVector x_;
   std::uint64_t tick_ = 0;
   double f_ext_ = 0.0;
   double aux_ = 0.0;
