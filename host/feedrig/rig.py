@@ -16,6 +16,7 @@ the same trace bit for bit:
 
 from __future__ import annotations
 
+import math
 import os
 import zlib
 from dataclasses import dataclass, field
@@ -367,7 +368,7 @@ class Rig:
         chans = tuple(channels) if channels is not None else self.channels
         decimation = _int_in("decimation", decimation, 1, 1_000_000)
         pre_trigger = _int_in("pre_trigger", pre_trigger, 0, 1_000_000)
-        n_ticks = int(np.floor(test.duration_s / self.tick_s + 0.5))
+        n_ticks = math.floor(test.duration_s / self.tick_s + 0.5)  # as the drive rounds (floor(d/dt + 0.5))
         if n_ticks < 1:
             raise ValueError(f"duration_s must be at least one tick ({self.tick_s:g} s)")
         length = pre_trigger + -(-n_ticks // decimation)
@@ -380,7 +381,7 @@ class Rig:
         ran = 0
         if pre_trigger:  # hold at rest while the pre-trigger samples fill
             ran += link.run_ticks(pre_trigger * decimation, stop_on_fault)
-        a = test.move_args()  # positional: keyword parsing is a measurable part of a linked run
+        a = test.move_args()  # passed positionally: keyword parsing is a measurable part of a linked run
         _raise_refusal(link.start_move(test.kind, a["amplitude_m"], a["duration_s"], a.get("frequency_hz", 0.0),
                                        a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0)), DriveError)
         ran += link.run_ticks(n_ticks, stop_on_fault)
@@ -398,7 +399,7 @@ class Rig:
             whole = read_all()
             if isinstance(whole, dict):
                 raise TraceError(str(whole["reason"]))
-            data = {name: whole[:, c] for c, name in enumerate(info["channels"])}
+            data = dict(zip(info["channels"], whole.T))  # a column view per channel
         else:
             data = {name: self._read_channel(c, n) for c, name in enumerate(info["channels"])}
         link.disable()
@@ -406,7 +407,7 @@ class Rig:
             "rig": self.info["name"], "rig_path": str(self.rig_path), "rig_version": self.info["version"],
             "link": link.name, "seed": self.seed, "payload_kg": self.info["payload_kg"],
             "gains": self._gains.as_dict() if self._gains else None,
-            "test": {"kind": test.kind, **test.move_args()}, "ticks_run": ran,
+            "test": {"kind": test.kind, **a}, "ticks_run": ran,
             "tick_s": self.tick_s, "limit_events": list(status["limit_events"]),
             "first_fault": status["first_fault"], "versions": self._versions,
         }

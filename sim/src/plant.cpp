@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 #include <utility>
 
@@ -25,23 +24,6 @@ std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); 
 
 constexpr double kPi = 3.14159265358979323846;
 
-// x_next[0..NX) = [ad bd] [x; u] with m the packed, zero-padded, column-major
-// matrix (leading dimension LD = round4(NX), NC = round4(NX + 4) columns), for
-// a plant of N modes (NX = 2N + 2 states), reading only the first NU inputs
-// (the others are zero). The sizes are compile-time constants so each
-// (N, NU) gets a fully unrolled kernel with the accumulator in registers;
-// `out` may be `x`. Four columns at a time into a row-block accumulator:
-// acc += ((c0 v0 + c1 v1) + c2 v2) + c3 v3, the per-element operation order
-// fixed, so the result does not depend on the vector width the compiler picks.
-// Built for AVX2 and baseline x86-64 (picked at load time) where the compiler
-// supports it; FMA is never enabled, so both clones round identically.
-//
-// Why leaving inputs out (and the zero padding) changes no bit: the
-// accumulator starts at +0 and, in round-to-nearest, a sum is -0 only when both
-// addends are -0, so it is never -0; a dropped term c * 0 is +-0, and p + (+-0)
-// equals p for every p except p = -0, where the block's p then goes into an
-// accumulator that is never -0, giving the same sum either way. So the NU = 1
-// kernel returns exactly what the NU = 4 kernel returns when u[1..3] are zero.
 // Four doubles as one vector (GCC/Clang vector extension: element-wise IEEE
 // arithmetic, no contraction into FMA since no clone enables FMA). may_alias:
 // it reads and writes double arrays.
@@ -78,6 +60,23 @@ inline void add_block(const V4* __restrict m, const double* x, const double* __r
   }
 }
 
+// x_next[0..NX) = [ad bd] [x; u] with m the packed, zero-padded, column-major
+// matrix (leading dimension LD = round4(NX), NC = round4(NX + 4) columns), for
+// a plant of N modes (NX = 2N + 2 states), reading only the first NU inputs
+// (the others are zero). The sizes are compile-time constants so each
+// (N, NU) gets a fully unrolled kernel with the accumulator in registers;
+// `out` may be `x`. Four columns at a time into a row-block accumulator:
+// acc += ((c0 v0 + c1 v1) + c2 v2) + c3 v3, the per-element operation order
+// fixed, so the result does not depend on the vector width the compiler picks.
+// Built for AVX2 and baseline x86-64 (picked at load time) where the compiler
+// supports it; FMA is never enabled, so both clones round identically.
+//
+// Why leaving inputs out (and the zero padding) changes no bit: the
+// accumulator starts at +0 and, in round-to-nearest, a sum is -0 only when both
+// addends are -0, so it is never -0; a dropped term c * 0 is +-0, and p + (+-0)
+// equals p for every p except p = -0, where the block's p then goes into an
+// accumulator that is never -0, giving the same sum either way. So the NU = 1
+// kernel returns exactly what the NU = 4 kernel returns when u[1..3] are zero.
 template <int N, int NU>
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
 __attribute__((target_clones("avx2", "default")))
