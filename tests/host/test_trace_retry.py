@@ -10,6 +10,7 @@ from __future__ import annotations
 import queue
 import struct
 import subprocess
+import time
 import zlib
 from pathlib import Path
 from typing import Any, Callable
@@ -19,7 +20,7 @@ import numpy as np
 import pytest
 
 from feedrig.links import can_link
-from feedrig.links.can_link import FR_E_RANGE, FR_E_STATE, CanLink, CanProcessPair
+from feedrig.links.can_link import FR_E_RANGE, FR_E_STATE, RESYNC_PAUSE_S, CanLink, CanProcessPair
 from feedrig.rig import Rig, TraceError, resolve_rig
 
 pytestmark = pytest.mark.unit
@@ -115,6 +116,8 @@ class FakeSdo:
         # frames the drive sent before it saw the abort (the abort answering the client's late
         # acknowledgement) that come in after an upload cleared the queue: taken for its answer
         self.stray_answers = stray_answers
+        self.late: list[tuple[int, int]] = []  # (index, sub) answers due before the next answer
+        self.in_flight: list[tuple[int, int]] = []  # answers still on their way
 
     def abort(self, code: int) -> None:
         self.calls.append(("abort", code))
@@ -126,7 +129,23 @@ class FakeSdo:
         if self.stray_answers:
             self.stray_answers -= 1
             raise canopen.SdoAbortedError(0x05040000)
+        # a slow drive: answers to earlier requests that had not come in when this one was
+        # sent arrive before its own, which then comes in late itself
+        self.late += self.in_flight
+        self.in_flight = []
+        if self.late:
+            got = self.late.pop(0)
+            self.in_flight.append((index, sub))
+            if got != (index, sub):  # canopen checks an upload answer's index and sub
+                raise canopen.SdoCommunicationError(f"Node returned a value for {got} instead")
         return DEVICE_TYPE
+
+    def pause(self, s: float) -> None:
+        """time.sleep in CanLink: what is on its way comes in, to be dropped by the next request."""
+        self.calls.append(("pause", s))
+        for a in self.late + self.in_flight:
+            self.responses.put(bytes([0x43, a[0] & 0xFF, a[0] >> 8, a[1], 0, 0, 0, 0]))
+        self.late, self.in_flight = [], []
 
     def open(self, index: int, sub: int, mode: str, block_transfer: bool = False) -> Any:
         assert (index, sub, mode, block_transfer) == (0x2302, 4, "rb", True)
@@ -159,13 +178,32 @@ class FakeNetwork:
         self.sent.append((cob_id, bytes(data)))
 
 
+@pytest.fixture(autouse=True)
+def _can_link_pauses_on_the_fake(monkeypatch: pytest.MonkeyPatch) -> None:
+    """CanLink's time.sleep goes to the fake node's pause (the fake's time passes at once)."""
+    class PausingTime:
+        def __getattr__(self, name: str) -> Any:
+            return getattr(time, name)
+
+        def sleep(self, s: float) -> None:
+            for sdo in _FAKES:
+                sdo.pause(s)
+
+    monkeypatch.setattr(can_link, "time", PausingTime())
+    _FAKES.clear()
+
+
+_FAKES: list[FakeSdo] = []
+
+
 def _fake_can_link(uploads: list[Callable[[], bytes]]) -> CanLink:
     lk = CanLink.__new__(CanLink)
     sdo = FakeSdo(uploads)
+    _FAKES.append(sdo)
     lk.node = type("Node", (), {"sdo": sdo})()
     lk.network = FakeNetwork(sdo)  # type: ignore[assignment]
     lk.node_id, lk.can_if, lk.timeout_s = 1, "vcan-fake", 2.0
-    lk._closed, lk.pair, lk.last_abort = False, None, 0
+    lk._closed, lk.pair, lk.last_abort, lk._probe = False, None, 0, 0
     lk.writes = []  # type: ignore[attr-defined]
     lk._sdo_write = lambda index, sub, value, what: lk.writes.append((index, sub, value)) or 0  # type: ignore
     return lk
@@ -212,12 +250,37 @@ def test_can_read_trace_transient(upload: Callable[[], bytes], text: str) -> Non
     assert isinstance(r, dict) and r["transient"] is True and r["param"] == "trace"
     assert r["reason"] == f"trace: channel 6, samples [0, 40): {text}"
     assert "capture must hold" not in r["reason"]
-    # the drive's SDO server was put back to idle (client abort), then resynchronised on 0x1000
-    # through canopen's client: the first upload took a stray frame for its answer, the second
-    # was answered; nothing the drive sent before is left in the queue, no frame went out by hand
-    assert lk.node.sdo.calls == [("abort", 0x05040000), ("upload", 0x1000, 0), ("upload", 0x1000, 0)]
+    # the drive's SDO server was put back to idle (client abort), then resynchronised through
+    # canopen's client: the first upload took a stray frame for its answer, the second (of
+    # another object, after a pause) was answered; nothing the drive sent before is left in the
+    # queue, no frame went out by hand
+    assert lk.node.sdo.calls == [("abort", 0x05040000), ("upload", 0x1000, 0), ("pause", RESYNC_PAUSE_S),
+                                 ("upload", 0x1018, 1)]
     assert lk.node.sdo.responses.empty()
     assert lk.network.sent == []  # type: ignore[attr-defined]
+
+
+def test_resync_is_not_fooled_by_a_late_answer() -> None:
+    """A slow drive: the first resynchronising upload takes a frame of the abandoned block for
+    its answer, and its own answer comes in late. Asking for the same object again would take
+    that late answer for its own and leave its own answer on the way, to be taken for the
+    answer to the next request (CI saw exactly that: "Unexpected response 0x43" writing
+    0x2302). The next attempt asks for another object after a pause: nothing is left in flight."""
+    lk = _fake_can_link([_no_answer])
+    sdo = lk.node.sdo
+    sdo.stray_answers = 0
+    sdo.late = [(0x2302, 4)]  # a segment of the abandoned block upload
+    r = lk.read_trace(0, 0, 40)
+    assert isinstance(r, dict) and r["transient"] is True
+    uploads = [c[1:] for c in sdo.calls if c[0] == "upload"]
+    assert uploads == [(0x1000, 0), (0x1018, 1)]
+    assert sdo.late == [] and sdo.in_flight == []
+    # the next resynchronisation goes on with the next object: a late answer to this one's
+    # last request could not pass for its first
+    sdo.late = [(0x2302, 4)]
+    lk.read_trace(0, 0, 40)
+    assert [c[1:] for c in sdo.calls if c[0] == "upload"][2:] == [(0x1018, 2), (0x1018, 3)]
+    assert sdo.late == [] and sdo.in_flight == []
 
 
 @pytest.mark.parametrize("code, fr, hint", [

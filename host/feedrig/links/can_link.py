@@ -227,6 +227,14 @@ def _transient_abort(code: int) -> bool:
 #: finished capture): the only ones that say "the capture must hold the window".
 _RANGE_ABORTS = {0x06090030: FR_E_RANGE, 0x08000022: FR_E_STATE}
 
+#: the objects a resynchronisation reads in turn (read-only, expedited, always there): device
+#: type and the identity record. Each attempt asks for another, so a late answer to the one
+#: before is told apart (canopen checks the index and sub of an upload's answer).
+_RESYNC_PROBES = ((0x1000, 0), (0x1018, 1), (0x1018, 2), (0x1018, 3), (0x1018, 4))
+#: the pause after a failed resynchronisation attempt [s]: answers still on their way come in
+#: meanwhile, and canopen drops what is queued when it sends the next request
+RESYNC_PAUSE_S = 0.1
+
 class CanLink:
     """The CAN link (see the module doc). Options: ``can_if``, ``node_id``, ``plant_node``,
     ``attach``, ``timeout_s`` (per request), ``fw_tick_timeout_ms``, ``plant_tick_timeout_ms``,
@@ -293,6 +301,7 @@ class CanLink:
         self._plant_hb = 0.0
         self._closed = False
         self.last_abort = 0
+        self._probe = 0  # the next of _RESYNC_PROBES
         self.pair: CanProcessPair | None = None
         if not can_available(can_if):
             raise LinkError(f"can: no SocketCAN interface {can_if} up on this machine (this kernel may have no CAN "
@@ -817,11 +826,15 @@ class CanLink:
     def _sdo_resync(self, doing: str) -> None:
         """After a failed SDO transfer: the drive's SDO server back to idle, and this client's
         response queue in step with it. An SDO abort (the server leaves whatever transfer it is
-        in and is idle: CiA 301), then uploads of the device type 0x1000 until one is answered:
-        the segments of an abandoned block and the abort answering a late acknowledgement were
-        all sent before that answer, so an upload that takes one of them for its answer fails and
-        the next one goes on; none can be taken for the answer to a later request. LinkError when
-        the drive does not answer within timeout_s."""
+        in and is idle: CiA 301), then uploads of small read-only objects until one is answered
+        by its own answer. What can sit between a request and its answer: frames of an
+        abandoned block, the abort answering a late acknowledgement, or the answer to an
+        earlier attempt that came late (a slow drive); an attempt that takes one of them fails
+        (a wrong command, or canopen's index check, each attempt asking for another object of
+        _RESYNC_PROBES), and the pause before the next one lets what is still on its way come in
+        so that canopen drops it when it sends. The drive answers in order, so once an attempt
+        gets its own answer nothing older is in flight: none can be taken for the answer to a
+        later request. LinkError when the drive does not answer within timeout_s."""
         import can
         import canopen
 
@@ -833,15 +846,18 @@ class CanLink:
             raise LinkError(f"can: cannot send on {self.can_if} ({doing}): {e}") from None
         deadline = time.monotonic() + self.timeout_s
         while True:
+            index, sub = _RESYNC_PROBES[self._probe % len(_RESYNC_PROBES)]
+            self._probe += 1
             try:
-                if len(sdo.upload(0x1000, 0)) == 4:
-                    return
+                sdo.upload(index, sub)
+                return
             except (canopen.SdoAbortedError, canopen.SdoCommunicationError):
                 pass  # a stale frame taken for the answer, or no answer yet
             self._alive(doing)
             if time.monotonic() > deadline:
                 raise LinkError(f"can: drive node {self.node_id} did not answer within {self.timeout_s:g} s "
                                 f"after a failed SDO transfer ({doing})") from None
+            time.sleep(RESYNC_PAUSE_S)
 
     # ---- closing ---------------------------------------------------------------------------------
 
