@@ -96,7 +96,8 @@ void step_kernel(const double* __restrict m_in, const double* x_in, const double
   for (int j = 0; j < kRb; ++j) acc[j] = V4{0.0, 0.0, 0.0, 0.0};
   // the blocks of states alone, read straight from x (a copy of x and u into
   // one array would be stored as scalars and loaded wide: a store-forwarding
-  // stall every tick)
+  // stall every tick). A loop, not add_block per block: unrolling every block
+  // at compile time measured slower (plant_bench realistic 170 -> 250 ns)
   constexpr int kStateCols = kNx / 4 * 4;
   for (int c = 0; c < kStateCols; c += 4) {
     const double s0 = x[c], s1 = x[c + 1], s2 = x[c + 2], s3 = x[c + 3];
@@ -343,7 +344,6 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   ifm_sigma_ = cfg_.interferometer.noise_sigma_m;
   ifm_div_ = cfg_.interferometer.divider;
 
-  force_inputs_ = ripple_a_ > 0.0 || coulomb_n_ > 0.0;
   kernel_v_ = detail::kernel_for(n_, true);
   kernel_all_ = detail::kernel_for(n_, false);
   x_ = StateVector::Zero(nx_);
@@ -412,7 +412,8 @@ void Plant::step(const fr_actuation_t& act) {
   // kernel that reads the voltage alone, bit for bit what the full one gives
   // (see step_kernel). Chosen on the configuration, not on this tick's values,
   // so the branch does not flip between two large kernels in a moving rig.
-  const detail::StepKernel k = (!force_inputs_ && f_ext_ == 0.0) ? kernel_v_ : kernel_all_;
+  const bool no_force = ripple_a_ <= 0.0 && coulomb_n_ <= 0.0 && f_ext_ == 0.0;
+  const detail::StepKernel k = no_force ? kernel_v_ : kernel_all_;
   k((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
   if (no_lag_ && on) x_[ii + 1] = u[0];
   encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);

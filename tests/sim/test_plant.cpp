@@ -604,7 +604,7 @@ TEST_CASE("the voltage-only kernels return bit for bit what the full kernels ret
     REQUIRE(all != nullptr);
     REQUIRE(one != all);
     const int nx = 2 * n + 2;
-    alignas(64) detail::PackedSystem pk;
+    detail::PackedSystem pk;  // zero padded, 64-byte aligned
     for (int c = 0; c < nx + kNumInputs; ++c) {
       for (int r = 0; r < nx; ++r) pk.m[static_cast<std::size_t>(c * detail::round4(nx) + r)] = next();
     }
@@ -618,7 +618,6 @@ TEST_CASE("the voltage-only kernels return bit for bit what the full kernels ret
       all(pk.m.data(), x, u, b);
       for (int r = 0; r < nx; ++r) {
         INFO("state " << r);
-        REQUIRE(std::signbit(a[r]) == std::signbit(b[r]));
         REQUIRE(std::memcmp(&a[r], &b[r], sizeof a[r]) == 0);
       }
       REQUIRE(a[nx] == 7.0);

@@ -230,7 +230,6 @@ class Plant {
   double ripple_phase_ = 0.0;
   double coulomb_n_ = 0.0;
   bool no_lag_ = false;
-  bool force_inputs_ = false;  // ripple or Coulomb friction configured
   double enc_res_ = 0.0;
   double ifm_res_ = 0.0;
   double ifm_sigma_ = 0.0;
