@@ -10,7 +10,6 @@ from __future__ import annotations
 import queue
 import struct
 import subprocess
-import time
 import zlib
 from pathlib import Path
 from typing import Any, Callable
@@ -141,7 +140,7 @@ class FakeSdo:
         return DEVICE_TYPE
 
     def pause(self, s: float) -> None:
-        """time.sleep in CanLink: what is on its way comes in, to be dropped by the next request."""
+        """CanLink's pause: what is on its way comes in, to be dropped by the next request."""
         self.calls.append(("pause", s))
         for a in self.late + self.in_flight:
             self.responses.put(bytes([0x43, a[0] & 0xFF, a[0] >> 8, a[1], 0, 0, 0, 0]))
@@ -178,32 +177,14 @@ class FakeNetwork:
         self.sent.append((cob_id, bytes(data)))
 
 
-@pytest.fixture(autouse=True)
-def _can_link_pauses_on_the_fake(monkeypatch: pytest.MonkeyPatch) -> None:
-    """CanLink's time.sleep goes to the fake node's pause (the fake's time passes at once)."""
-    class PausingTime:
-        def __getattr__(self, name: str) -> Any:
-            return getattr(time, name)
-
-        def sleep(self, s: float) -> None:
-            for sdo in _FAKES:
-                sdo.pause(s)
-
-    monkeypatch.setattr(can_link, "time", PausingTime())
-    _FAKES.clear()
-
-
-_FAKES: list[FakeSdo] = []
-
-
 def _fake_can_link(uploads: list[Callable[[], bytes]]) -> CanLink:
     lk = CanLink.__new__(CanLink)
     sdo = FakeSdo(uploads)
-    _FAKES.append(sdo)
     lk.node = type("Node", (), {"sdo": sdo})()
     lk.network = FakeNetwork(sdo)  # type: ignore[assignment]
     lk.node_id, lk.can_if, lk.timeout_s = 1, "vcan-fake", 2.0
     lk._closed, lk.pair, lk.last_abort, lk._probe = False, None, 0, 0
+    lk._pause = sdo.pause  # the fake's time passes at once
     lk.writes = []  # type: ignore[attr-defined]
     lk._sdo_write = lambda index, sub, value, what: lk.writes.append((index, sub, value)) or 0  # type: ignore
     return lk

@@ -302,6 +302,7 @@ class CanLink:
         self._closed = False
         self.last_abort = 0
         self._probe = 0  # the next of _RESYNC_PROBES
+        self._pause = time.sleep  # between resynchronisation attempts (a test's fake drive replaces it)
         self.pair: CanProcessPair | None = None
         if not can_available(can_if):
             raise LinkError(f"can: no SocketCAN interface {can_if} up on this machine (this kernel may have no CAN "
@@ -857,7 +858,7 @@ class CanLink:
             if time.monotonic() > deadline:
                 raise LinkError(f"can: drive node {self.node_id} did not answer within {self.timeout_s:g} s "
                                 f"after a failed SDO transfer ({doing})") from None
-            time.sleep(RESYNC_PAUSE_S)
+            self._pause(RESYNC_PAUSE_S)
 
     # ---- closing ---------------------------------------------------------------------------------
 
