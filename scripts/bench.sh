@@ -28,7 +28,16 @@ for b in "$build_dir"/bench/sim/*; do
   [[ -x $b && -f $b ]] && say "$("$b")"
 done
 
-# The linked rig's lockstep loop alone (firmware + plant, 7-channel trace).
+# The linked rig's lockstep loop alone (firmware + plant, 7-channel trace):
+# instructions per tick (callgrind inside LinkedRig::run_ticks, 20 steps of 2000
+# ticks on paper-rigid), then ns per tick.
+reps=20
+valgrind --tool=callgrind --callgrind-out-file="$cg" --toggle-collect='feedrig::LinkedRig::run_ticks*' \
+  "$build_dir/bench/linked/linked_bench" sim/rigs/paper-rigid.toml "$reps" >/dev/null 2>"$cg.log"
+ir=$(grep -oP 'Collected : \K[0-9]+' "$cg.log")
+say "linked_instructions_per_tick paper-rigid.toml $(( ir / (reps * 2000) )) (callgrind, firmware + plant + trace)"
+rm -f "$cg" "$cg.log"
+# ns per tick of the same loop on both paper rigs.
 for r in paper-rigid paper-flexible; do
   say "$("$build_dir/bench/linked/linked_bench" "sim/rigs/$r.toml")"
 done
