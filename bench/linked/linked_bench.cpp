@@ -1,7 +1,8 @@
 // Nanoseconds per lockstep tick of the linked rig (firmware core + plant, one
 // process): the loop behind `feedrig.open_rig(..., link="linked").run(...)`.
 // A 0.1 s step of the paper's Table 3 "non-optimized" gains on the given rig,
-// with the host's default 7-channel trace armed, repeated from rest.
+// with the host's default 7-channel trace armed, repeated from rest; the time of
+// each whole test (set-up included, about 1 us) divided by its 2000 ticks.
 //
 //   linked_bench RIG.toml [reps=200]
 // prints  linked_ns_per_tick <rig> <ns>  (median over reps of 2000-tick steps)
@@ -30,21 +31,17 @@ int main(int argc, char** argv) {
                                        "i_cmd_a", "i_meas_a", "u_cmd_v"};
   const std::uint32_t n = 2000;
   std::vector<double> ns;
+  fr_move_t mv{};
+  mv.kind = FR_MOVE_STEP;
+  mv.amplitude_m = 0.1;
+  mv.duration_s = 0.1;
   for (int k = 0; k < reps; ++k) {
-    d.disable();
-    d.clear_faults();
-    r.reset_plant(0);
-    if (!d.arm_trace(ch, 1, 0, n).ok()) return 1;
-    d.enable();
-    fr_move_t mv{};
-    mv.kind = FR_MOVE_STEP;
-    mv.amplitude_m = 0.1;
-    mv.duration_s = 0.1;
-    if (!d.start_move(mv).ok()) return 1;
+    // the whole test as the Python API runs it in process (LinkedRig::run_test:
+    // disable ... arm the trace ... run the move), timed as one
     const auto t0 = std::chrono::steady_clock::now();
-    const std::uint32_t ran = r.run_ticks(n, true);
+    const feedrig::LinkedRig::TestRun run = r.run_test(ch, 1, 0, n, 0, mv, n, true);
     const auto t1 = std::chrono::steady_clock::now();
-    if (ran != n) return 1;
+    if (!run.refusal.ok() || run.ticks_run != n) return 1;
     ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
   }
   std::nth_element(ns.begin(), ns.begin() + static_cast<long>(ns.size() / 2), ns.end());

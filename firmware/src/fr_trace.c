@@ -74,32 +74,6 @@ void fr_trace_stop(fr_trace_t *t)
     }
 }
 
-double *fr_trace_next_row(fr_trace_t *t)
-{
-    if (t->state != FR_TRACE_ARMED && t->state != FR_TRACE_TRIGGERED) {
-        return 0;
-    }
-    if (t->decim_count != 0u) {
-        --t->decim_count;
-        return 0;
-    }
-    t->decim_count = t->cfg.decimation - 1u;
-    return &t->buf[(size_t)t->head * t->cfg.n_channels];
-}
-
-void fr_trace_commit(fr_trace_t *t, uint32_t tick)
-{
-    /* indices stay in [0, depth): nothing wraps however long the trace stays armed */
-    t->head = t->head + 1u == t->depth ? 0u : t->head + 1u;
-    t->last_tick = tick;
-    if (t->state == FR_TRACE_ARMED) {
-        t->held += (uint32_t)(t->held < t->depth); /* only the pre-trigger needs it */
-    } else if (++t->post + t->kept_pre >= t->cfg.length) {
-        t->n_captured = t->cfg.length;
-        t->state = FR_TRACE_DONE;
-    }
-}
-
 void fr_trace_sample(fr_trace_t *t, uint32_t tick, const double *values)
 {
     double *row = fr_trace_next_row(t);

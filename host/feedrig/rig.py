@@ -322,6 +322,8 @@ class Rig:
         self.channels = tuple(channels)
         self.info = link.rig_info()
         self._gains: Gains | None = None
+        self._gains_dict: dict[str, float] | None = None  # the gains as each trace's metadata records them
+        self._rig_path_str = str(rig_path)
         self.tick_s = 1.0 / float(self.info["tick_hz"])
         self._versions = _versions()
 
@@ -339,8 +341,9 @@ class Rig:
     def set_gains(self, gains: Gains | Mapping[str, float]) -> None:
         """Stage the five gains; a refused set raises ParamRefused and changes nothing."""
         g = gains if isinstance(gains, Gains) else Gains.from_dict(gains)
-        _raise_refusal(self.link.write_params(list(g.as_dict().items())), ParamRefused)
-        self._gains = g
+        d = g.as_dict()
+        _raise_refusal(self.link.write_params(list(d.items())), ParamRefused)
+        self._gains, self._gains_dict = g, d
 
     def set_params(self, values: Mapping[str, float]) -> None:
         """Stage any firmware parameters by name, atomically."""
@@ -372,44 +375,52 @@ class Rig:
         if n_ticks < 1:
             raise ValueError(f"duration_s must be at least one tick ({self.tick_s:g} s)")
         length = pre_trigger + -(-n_ticks // decimation)
+        if pre_trigger * decimation > 0xFFFFFFFF:  # the drive counts ticks in 32 bits
+            raise ValueError(f"pre_trigger x decimation must be at most {0xFFFFFFFF} ticks "
+                             f"(got {pre_trigger} x {decimation})")
         link = self.link
-        link.disable()
-        link.clear_faults()
-        link.reset_plant(self.seed)
-        _raise_refusal(link.arm_trace(list(chans), decimation, pre_trigger, length), DriveError)
-        _raise_refusal(link.enable(), DriveError)
-        ran = 0
-        if pre_trigger:  # hold at rest while the pre-trigger samples fill
-            ran += link.run_ticks(pre_trigger * decimation, stop_on_fault)
-        a = test.move_args()  # passed positionally: keyword parsing is a measurable part of a linked run
-        _raise_refusal(link.start_move(test.kind, a["amplitude_m"], a["duration_s"], a.get("frequency_hz", 0.0),
-                                       a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0)), DriveError)
-        ran += link.run_ticks(n_ticks, stop_on_fault)
-        status = link.status()
+        a = test.move_args()
+        # passed positionally: keyword parsing is a measurable part of a linked run
+        move = (test.kind, a["amplitude_m"], a["duration_s"], a.get("frequency_hz", 0.0),
+                a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0))
+        run_test = getattr(link, "run_test", None)
+        if run_test is not None:  # in process: the steps below and the read-back in one native call
+            ran, refused, status, info, whole = run_test(list(chans), decimation, pre_trigger, length,
+                                                         self.seed, *move, n_ticks, stop_on_fault)
+            _raise_refusal(refused, DriveError)
+        else:
+            link.disable()
+            link.clear_faults()
+            link.reset_plant(self.seed)
+            _raise_refusal(link.arm_trace(list(chans), decimation, pre_trigger, length), DriveError)
+            _raise_refusal(link.enable(), DriveError)
+            ran = 0
+            if pre_trigger:  # hold at rest while the pre-trigger samples fill
+                ran += link.run_ticks(pre_trigger * decimation, stop_on_fault)
+            _raise_refusal(link.start_move(*move), DriveError)
+            ran += link.run_ticks(n_ticks, stop_on_fault)
+            status = link.status()
+            info = link.trace_info()
+            whole = None
         faults = list(status["faults"])
-        info = link.trace_info()
         n = int(info["n_samples"])
         # a fault ends the capture early (the drive freezes it on the fault
         # tick): the shorter trace comes back with its faults; otherwise it must be whole
         if info["state"] != "done" or (not faults and n != length):
             raise TraceError(f"trace: capture incomplete ({n} of {length} samples, state {info['state']}) "
                              f"after {ran} ticks" + (f"; faults: {', '.join(faults)}" if faults else ""))
-        read_all = getattr(link, "read_trace_all", None)
-        if read_all is not None:  # in process: the whole capture in one call, nothing to check
-            whole = read_all()
-            if isinstance(whole, dict):
-                raise TraceError(str(whole["reason"]))
+        if whole is not None:  # in process: the whole capture in one copy (and disabled), nothing to check
             data = dict(zip(info["channels"], whole.T))  # a column view per channel
         else:
             data = {name: self._read_channel(c, n) for c, name in enumerate(info["channels"])}
-        link.disable()
+            link.disable()
         meta = {
-            "rig": self.info["name"], "rig_path": str(self.rig_path), "rig_version": self.info["version"],
+            "rig": self.info["name"], "rig_path": self._rig_path_str, "rig_version": self.info["version"],
             "link": link.name, "seed": self.seed, "payload_kg": self.info["payload_kg"],
-            "gains": self._gains.as_dict() if self._gains else None,
+            "gains": dict(self._gains_dict) if self._gains_dict is not None else None,
             "test": {"kind": test.kind, **a}, "ticks_run": ran,
             "tick_s": self.tick_s, "limit_events": list(status["limit_events"]),
-            "first_fault": status["first_fault"], "versions": self._versions,
+            "first_fault": status["first_fault"], "versions": dict(self._versions),
         }
         return Trace(channels=data, sample_period_s=self.tick_s * int(info["decimation"]),
                      first_tick=int(info["first_tick"]), trigger_tick=int(info["trigger_tick"]),
@@ -465,8 +476,9 @@ class LinkedLink:
         self.disable, self.enable, self.clear_faults = r.disable, r.enable, r.clear_faults
         self.reset_plant, self.arm_trace, self.start_move = r.reset_plant, r.arm_trace, r.start_move
         self.run_ticks, self.status, self.trace_info = r.run_ticks, r.status, r.trace_info
-        #: the whole finished capture, shape (samples, channels), in one copy
-        self.read_trace_all = r.read_trace_all
+        #: Rig.run's steps and read-back in one call:
+        #: (ticks run, None, status, trace_info, rows (samples, channels)) or (ticks run, refusal, None, None, None)
+        self.run_test = r.run_test
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._r, name)

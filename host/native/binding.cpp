@@ -33,13 +33,22 @@ py::object refusal(const Refusal& r) {
   return std::move(d);
 }
 
-py::object code_result(int32_t rc, const char* what) {
-  if (rc == FR_OK) return py::none();
-  py::dict d;
-  d["code"] = rc;
-  d["param"] = what;
-  d["reason"] = std::string(what) + ": " + fr_strerror(rc);
-  return std::move(d);
+py::object code_result(int32_t rc, const char* what) { return refusal(feedrig::port::code_refusal(rc, what)); }
+
+// A test move from the host's names ("step", "sine", "trapezoid"); nullopt for another kind.
+std::optional<fr_move_t> make_move(const std::string& kind, double amplitude_m, double duration_s,
+                                   double frequency_hz, double v_max_m_s, double a_max_m_s2) {
+  fr_move_t mv{};
+  if (kind == "step") mv.kind = FR_MOVE_STEP;
+  else if (kind == "sine") mv.kind = FR_MOVE_SINE;
+  else if (kind == "trapezoid") mv.kind = FR_MOVE_TRAPEZOID;
+  else return std::nullopt;
+  mv.amplitude_m = amplitude_m;
+  mv.duration_s = duration_s;
+  mv.frequency_hz = frequency_hz;
+  mv.v_max_m_s = v_max_m_s;
+  mv.a_max_m_s2 = a_max_m_s2;
+  return mv;
 }
 
 py::dict rig_info(const feedrig::sim::Rig& rig) {
@@ -76,6 +85,58 @@ feedrig::sim::Rig load(const std::string& path, std::optional<double> payload_kg
   feedrig::sim::Rig rig = feedrig::sim::load_rig(path);
   if (payload_kg) rig = rig.with_payload(*payload_kg);
   return rig;
+}
+
+// The drive's status as the host's Link.status() gives it.
+py::dict status_dict(LinkedRig& r) {
+  const feedrig::port::DriveStatus s = r.drive().status();
+  py::dict d;
+  d["state"] = fr_state_name(s.state);
+  d["faults"] = feedrig::port::fault_names(s.faults);
+  d["first_fault"] = s.first_fault ? py::object(py::str(fr_fault_name(s.first_fault))) : py::none();
+  d["limit_events"] = feedrig::port::limit_names(s.limits_seen);
+  d["limit_ticks"] = s.limit_ticks;
+  d["tick"] = s.tick;
+  d["ticks_run"] = s.ticks_run;
+  d["moves_done"] = s.moves_done;
+  d["missing_samples"] = s.missing_total;
+  d["params_applied"] = s.params_applied;
+  d["params_refused"] = s.params_refused;
+  const char* ts[] = {"idle", "armed", "triggered", "done"};
+  d["trace_state"] = ts[s.trace_state];
+  return d;
+}
+
+// The trace capture's description as Link.trace_info() gives it.
+py::dict trace_info_dict(LinkedRig& r) {
+  fr_trace_info_t info;
+  fr_trace_info(&r.drive().axis().trace, &info);
+  py::dict d;
+  const char* ts[] = {"idle", "armed", "triggered", "done"};
+  d["state"] = ts[info.state];
+  std::vector<std::string> ch;
+  for (int c = 0; c < info.n_channels; ++c) ch.emplace_back(fr_signal_name(static_cast<fr_signal_t>(info.signals[c])));
+  d["channels"] = ch;
+  d["n_samples"] = info.n_samples;
+  d["first_tick"] = info.first_tick;
+  d["trigger_tick"] = info.trigger_tick;
+  d["pre_trigger"] = info.pre_trigger;
+  d["decimation"] = info.decimation;
+  d["tick_s"] = r.drive().axis().params.tick_s;
+  return d;
+}
+
+// The whole finished capture in one copy: shape (samples, channels), one column
+// per armed channel in arming order; a refusal dict when there is none.
+py::object trace_rows(LinkedRig& r) {
+  fr_trace_info_t info;
+  const fr_trace_t* t = &r.drive().axis().trace;
+  fr_trace_info(t, &info);
+  if (info.state != FR_TRACE_DONE) return code_result(FR_E_STATE, "trace");
+  py::array_t<double> out({static_cast<py::ssize_t>(info.n_samples), static_cast<py::ssize_t>(info.n_channels)});
+  const int32_t n = fr_trace_read_rows(t, 0, info.n_samples, out.mutable_data());
+  if (n < 0) return code_result(n, "trace");
+  return std::move(out);
 }
 
 }  // namespace
@@ -170,59 +231,36 @@ PYBIND11_MODULE(_native, m) {
       })
       .def("start_move", [](LinkedRig& r, const std::string& kind, double amplitude_m, double duration_s,
                             double frequency_hz, double v_max_m_s, double a_max_m_s2) {
-        fr_move_t mv{};
-        if (kind == "step") mv.kind = FR_MOVE_STEP;
-        else if (kind == "sine") mv.kind = FR_MOVE_SINE;
-        else if (kind == "trapezoid") mv.kind = FR_MOVE_TRAPEZOID;
-        else return code_result(FR_E_ARG, "move.kind");
-        mv.amplitude_m = amplitude_m;
-        mv.duration_s = duration_s;
-        mv.frequency_hz = frequency_hz;
-        mv.v_max_m_s = v_max_m_s;
-        mv.a_max_m_s2 = a_max_m_s2;
-        return refusal(r.drive().start_move(mv));
+        const std::optional<fr_move_t> mv = make_move(kind, amplitude_m, duration_s, frequency_hz, v_max_m_s, a_max_m_s2);
+        if (!mv) return code_result(FR_E_ARG, "move.kind");
+        return refusal(r.drive().start_move(*mv));
       }, py::arg("kind"), py::arg("amplitude_m"), py::arg("duration_s"), py::arg("frequency_hz") = 0.0,
          py::arg("v_max_m_s") = 0.0, py::arg("a_max_m_s2") = 0.0)
+      .def("run_test", [](LinkedRig& r, const std::vector<std::string>& signals, uint32_t decimation,
+                          uint32_t pre_trigger, uint32_t length, std::uint64_t seed, const std::string& kind,
+                          double amplitude_m, double duration_s, double frequency_hz, double v_max_m_s,
+                          double a_max_m_s2, std::uint32_t n_ticks, bool stop_on_fault) -> py::object {
+        // Rig.run's whole sequence in one call (LinkedRig::run_test), then what
+        // it reads back, then disable: (ticks run, None, status(), trace_info(),
+        // read_trace_all()), or (ticks run, the first refusal, None, None, None).
+        // Positional arguments only: keyword parsing is a measurable part of a linked run.
+        const py::object none = py::none();
+        const std::optional<fr_move_t> mv = make_move(kind, amplitude_m, duration_s, frequency_hz, v_max_m_s, a_max_m_s2);
+        if (!mv) return py::make_tuple(0, code_result(FR_E_ARG, "move.kind"), none, none, none);
+        const LinkedRig::TestRun run =
+            r.run_test(signals, decimation, pre_trigger, length, seed, *mv, n_ticks, stop_on_fault);
+        if (!run.refusal.ok()) return py::make_tuple(run.ticks_run, refusal(run.refusal), none, none, none);
+        py::tuple out = py::make_tuple(run.ticks_run, none, status_dict(r), trace_info_dict(r), trace_rows(r));
+        r.drive().disable();
+        return out;
+      })
       .def("reset_plant", &LinkedRig::reset_plant, py::arg("seed"))
       .def("run_ticks", [](LinkedRig& r, std::uint32_t n, bool stop_on_fault) {
         return r.run_ticks(n, stop_on_fault);  // holds the GIL: nothing else may touch the axis meanwhile
       }, py::arg("n"), py::arg("stop_on_fault") = true)
       .def("set_external_force_n", [](LinkedRig& r, double f) { r.plant().set_external_force_n(f); })
-      .def("status", [](LinkedRig& r) {
-        const feedrig::port::DriveStatus s = r.drive().status();
-        py::dict d;
-        d["state"] = fr_state_name(s.state);
-        d["faults"] = feedrig::port::fault_names(s.faults);
-        d["first_fault"] = s.first_fault ? py::object(py::str(fr_fault_name(s.first_fault))) : py::none();
-        d["limit_events"] = feedrig::port::limit_names(s.limits_seen);
-        d["limit_ticks"] = s.limit_ticks;
-        d["tick"] = s.tick;
-        d["ticks_run"] = s.ticks_run;
-        d["moves_done"] = s.moves_done;
-        d["missing_samples"] = s.missing_total;
-        d["params_applied"] = s.params_applied;
-        d["params_refused"] = s.params_refused;
-        const char* ts[] = {"idle", "armed", "triggered", "done"};
-        d["trace_state"] = ts[s.trace_state];
-        return d;
-      })
-      .def("trace_info", [](LinkedRig& r) {
-        fr_trace_info_t info;
-        fr_trace_info(&r.drive().axis().trace, &info);
-        py::dict d;
-        const char* ts[] = {"idle", "armed", "triggered", "done"};
-        d["state"] = ts[info.state];
-        std::vector<std::string> ch;
-        for (int c = 0; c < info.n_channels; ++c) ch.emplace_back(fr_signal_name(static_cast<fr_signal_t>(info.signals[c])));
-        d["channels"] = ch;
-        d["n_samples"] = info.n_samples;
-        d["first_tick"] = info.first_tick;
-        d["trigger_tick"] = info.trigger_tick;
-        d["pre_trigger"] = info.pre_trigger;
-        d["decimation"] = info.decimation;
-        d["tick_s"] = r.drive().axis().params.tick_s;
-        return d;
-      })
+      .def("status", &status_dict)
+      .def("trace_info", &trace_info_dict)
       .def("read_trace", [](LinkedRig& r, uint32_t channel, uint32_t first, uint32_t count,
                             bool with_crc) -> py::object {
         // in process nothing crosses a wire: the CRC is optional here (the
@@ -238,18 +276,7 @@ PYBIND11_MODULE(_native, m) {
         if (n < 0) return code_result(n, "trace");
         return py::make_tuple(out, with_crc ? py::object(py::int_(crc)) : py::none());
       }, py::arg("channel"), py::arg("first"), py::arg("count"), py::arg("with_crc") = true)
-      .def("read_trace_all", [](LinkedRig& r) -> py::object {
-        // the whole finished capture in one copy: shape (samples, channels),
-        // one column per armed channel in arming order
-        fr_trace_info_t info;
-        const fr_trace_t* t = &r.drive().axis().trace;
-        fr_trace_info(t, &info);
-        if (info.state != FR_TRACE_DONE) return code_result(FR_E_STATE, "trace");
-        py::array_t<double> out({static_cast<py::ssize_t>(info.n_samples), static_cast<py::ssize_t>(info.n_channels)});
-        const int32_t n = fr_trace_read_rows(t, 0, info.n_samples, out.mutable_data());
-        if (n < 0) return code_result(n, "trace");
-        return std::move(out);
-      })
+      .def("read_trace_all", &trace_rows)
       .def("plant_state", [](LinkedRig& r) {
         py::dict d;
         d["tick"] = r.plant().tick();

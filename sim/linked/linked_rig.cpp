@@ -34,4 +34,32 @@ std::uint32_t LinkedRig::run_ticks(std::uint32_t n, bool stop_on_fault) {
   return n;
 }
 
+LinkedRig::TestRun LinkedRig::run_test(const std::vector<std::string>& signals, std::uint32_t decimation,
+                                       std::uint32_t pre_trigger, std::uint32_t length, std::uint64_t seed,
+                                       const fr_move_t& move, std::uint32_t n_ticks, bool stop_on_fault) {
+  TestRun run;
+  drive_.disable();
+  drive_.clear_faults();
+  reset_plant(seed);
+  run.refusal = drive_.arm_trace(signals, decimation, pre_trigger, length);
+  if (!run.refusal.ok()) return run;
+  if (const std::int32_t rc = drive_.enable(); rc != FR_OK) {
+    run.refusal = port::code_refusal(rc, "enable");
+    return run;
+  }
+  if (pre_trigger != 0) {
+    const std::uint64_t hold = std::uint64_t{pre_trigger} * decimation;
+    if (hold > UINT32_MAX) {
+      run.refusal = port::Refusal{FR_E_RANGE, "pre_trigger",
+                                  "pre_trigger: pre_trigger x decimation must be at most 4294967295 ticks"};
+      return run;
+    }
+    run.ticks_run += run_ticks(static_cast<std::uint32_t>(hold), stop_on_fault);
+  }
+  run.refusal = drive_.start_move(move);
+  if (!run.refusal.ok()) return run;
+  run.ticks_run += run_ticks(n_ticks, stop_on_fault);
+  return run;
+}
+
 }  // namespace feedrig

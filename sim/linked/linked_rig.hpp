@@ -4,6 +4,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "drive_service.hpp"
 #include "feedrig/sim/plant.hpp"
@@ -24,7 +26,29 @@ class LinkedRig {
   void reset_plant(std::uint64_t seed);
   // Advance n lockstep ticks; with stop_on_fault, stop after the tick on which
   // the drive faulted. Returns the number of ticks run.
-  std::uint32_t run_ticks(std::uint32_t n, bool stop_on_fault);
+  //
+  // Code layout: this loop, Plant::step and fr_axis_step are "hot" functions,
+  // which GCC places together in that (link) order, and this one starts a page.
+  // So the lockstep loop has the same layout in the Python module as in
+  // linked_bench, and code added elsewhere does not move it. On the 2-core
+  // AMD EPYC (Zen) machine this was measured on, layout alone moved the same
+  // loop between 66 and 92 ns per tick (the module's had been 73 against the
+  // benchmark's 69; both are 69 with this).
+  [[gnu::hot, gnu::aligned(4096)]] std::uint32_t run_ticks(std::uint32_t n, bool stop_on_fault);
+
+  // One test move from rest, in the order every link's host runs it
+  // (feedrig.Rig.run): disable, clear faults, plant reset with `seed`, arm the
+  // trace, enable, hold at rest for `pre_trigger` samples, start the move, run
+  // `n_ticks` ticks. In one call so that an in-process run pays one crossing
+  // from Python, not nine; the split links send the same steps as messages.
+  // Stops at the first refused step (its Refusal, ticks run so far).
+  struct TestRun {
+    port::Refusal refusal;
+    std::uint32_t ticks_run = 0;
+  };
+  TestRun run_test(const std::vector<std::string>& signals, std::uint32_t decimation,
+                   std::uint32_t pre_trigger, std::uint32_t length, std::uint64_t seed,
+                   const fr_move_t& move, std::uint32_t n_ticks, bool stop_on_fault);
 
   port::DriveService& drive() { return drive_; }
   sim::Plant& plant() { return plant_; }

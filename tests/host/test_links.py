@@ -213,8 +213,8 @@ def test_rerequested_chunk(link: str, reference: dict[str, tuple[Trace, dict[str
             return got
 
         r.link.read_trace = corrupt_first  # type: ignore[method-assign]
-        if hasattr(r.link, "read_trace_all"):  # in process the capture comes whole in one call:
-            r.link.read_trace_all = None  # take the chunked path the split links take
+        if hasattr(r.link, "run_test"):  # in process the run and its capture come in one call:
+            r.link.run_test = None  # take the steps and the chunked read-back the split links take
         tr = r.run(CASES["rigid-step"][1])
     assert calls[0] == calls[1]  # the same chunk asked for again
     assert tr.equal(reference["rigid-step"][0])
@@ -268,3 +268,66 @@ def test_fault_stops_run(link: str) -> None:
     (ran, s), (ran_ref, s_ref) = results
     assert s["state"] == "fault" and s["faults"] == ["following_error"]
     assert ran == ran_ref < 400 and s == s_ref
+
+
+class _StepByStep:
+    """The in-process link without its one-call run_test: Rig.run then takes the split
+    links' step-by-step procedure and chunked read-back over the same native rig."""
+
+    def __init__(self, link: Any) -> None:
+        self._link = link
+        self.name = link.name
+        self.run_test = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._link, name)
+
+
+@pytest.mark.parametrize("kw, params", [
+    ({}, {}),
+    ({"pre_trigger": 25, "decimation": 3}, {}),
+    ({"channels": ["encoder_m", "i_cmd_a", "speed_integ_a"]}, {}),
+    ({}, {"following_error_m": 0.001}),                        # faults: a shorter trace
+    ({"stop_on_fault": False}, {"following_error_m": 0.001}),  # runs on: the capture froze
+])
+def test_linked_run_test_is_the_step_by_step_procedure(kw: dict[str, Any], params: dict[str, float]) -> None:
+    """The linked link's one native call gives what the steps give one by one: the same
+    trace bit for bit, the same faults, metadata and drive status after the run."""
+    got = []
+    for step_by_step in (False, True):
+        with open_rig("paper-flexible", link="linked", seed=3) as r:
+            r.set_gains(GAINS)
+            r.set_params(params)
+            if step_by_step:
+                r.link = _StepByStep(r.link)
+            for _ in range(2):  # a second run from the state the first left
+                tr = r.run(SineTest(frequency_hz=25.0, amplitude_m=0.02, duration_s=0.03), **kw)
+            got.append((tr, r.status()))
+    (a, sa), (b, sb) = got
+    assert a.equal(b) and a.n_samples == b.n_samples > 0
+    assert a.faults == b.faults == (["following_error"] if params else [])
+    assert (a.first_tick, a.trigger_tick, a.pre_trigger) == (b.first_tick, b.trigger_tick, b.pre_trigger)
+    assert a.metadata == b.metadata
+    assert sa == sb
+
+
+def test_linked_run_test_refusals_match_the_steps() -> None:
+    """A refused step stops the one-call run where the steps would stop, with the same error,
+    and nothing runs: the next run is whole."""
+    with open_rig("paper-rigid", link="linked", seed=3) as r:
+        r.set_gains(GAINS)
+        for channels, match in ((["ref_m", "nope"], "channels: unknown signal 'nope'"),
+                                (["ref_m"] * 9, "channels: 1 to 8 signals, got 9")):
+            with pytest.raises(DriveError, match=match):
+                r.run(StepTest(0.1, 0.01), channels=channels)
+            assert r.status()["ticks_run"] == 0
+        ran, refused, status, info, rows = r.link.run_test(["ref_m"], 1, 0, 200, 3, "warp", 0.1, 0.01,
+                                                           0.0, 0.0, 0.0, 200, True)
+        assert (ran, status, info, rows) == (0, None, None, None)
+        assert refused["param"] == "move.kind" and refused["reason"].startswith("move.kind: ")
+        assert r.run(StepTest(0.1, 0.01)).n_samples == 200
+        with pytest.raises(ValueError, match="pre_trigger x decimation must be at most 4294967295 ticks"):
+            r.run(StepTest(0.1, 10.0), pre_trigger=5000, decimation=1_000_000)
+        ran, refused, *_ = r.link.run_test(["ref_m"], 1_000_000, 5000, 5001, 3, "step", 0.1, 10.0,
+                                           0.0, 0.0, 0.0, 200000, True)
+        assert ran == 0 and refused["param"] == "pre_trigger"

@@ -144,10 +144,21 @@ typedef struct {
  * takes the defaults and the error is returned). */
 fr_param_error_t fr_axis_init(fr_axis_t *ax, const fr_params_t *params);
 
+/* Marks the function that runs every tick. GCC and Clang place such functions
+ * together (.text.hot), so the tick's code keeps one layout in every program
+ * that links the firmware instead of one decided by whatever else is linked
+ * beside it (a simulator links it beside the plant's; see LinkedRig::run_ticks).
+ * Empty for other compilers. */
+#if defined(__GNUC__)
+#define FR_TICK_FN __attribute__((hot))
+#else
+#define FR_TICK_FN
+#endif
+
 /* One tick: handle the sensors, run the state machine and the loops, write
  * the actuation (out->tick = in->tick). Pass in->valid = 0 when no sample
  * arrived this tick. */
-void fr_axis_step(fr_axis_t *ax, const fr_sensors_t *in, fr_actuation_t *out);
+FR_TICK_FN void fr_axis_step(fr_axis_t *ax, const fr_sensors_t *in, fr_actuation_t *out);
 
 /* Stage a whole parameter set: validated now, applied at the next tick
  * boundary. On error nothing changes and the previous set stays active. */

@@ -115,9 +115,33 @@ void fr_trace_stop(fr_trace_t *t);
 void fr_trace_sample(fr_trace_t *t, uint32_t tick, const double *values);
 /* The same in two halves, for callers that write the row in place: the row to
  * fill this tick (n_channels doubles), or NULL when this tick is not sampled;
- * then fr_trace_commit once the row is written. */
-double *fr_trace_next_row(fr_trace_t *t);
-void fr_trace_commit(fr_trace_t *t, uint32_t tick);
+ * then fr_trace_commit once the row is written. (Inline: they run every tick
+ * inside fr_axis_step, and two calls there were a measurable part of it.) */
+static inline double *fr_trace_next_row(fr_trace_t *t)
+{
+    if (t->state != FR_TRACE_ARMED && t->state != FR_TRACE_TRIGGERED) {
+        return 0;
+    }
+    if (t->decim_count != 0u) {
+        --t->decim_count;
+        return 0;
+    }
+    t->decim_count = t->cfg.decimation - 1u;
+    return &t->buf[(size_t)t->head * t->cfg.n_channels];
+}
+
+static inline void fr_trace_commit(fr_trace_t *t, uint32_t tick)
+{
+    /* indices stay in [0, depth): nothing wraps however long the trace stays armed */
+    t->head = t->head + 1u == t->depth ? 0u : t->head + 1u;
+    t->last_tick = tick;
+    if (t->state == FR_TRACE_ARMED) {
+        t->held += (uint32_t)(t->held < t->depth); /* only the pre-trigger needs it */
+    } else if (++t->post + t->kept_pre >= t->cfg.length) {
+        t->n_captured = t->cfg.length;
+        t->state = FR_TRACE_DONE;
+    }
+}
 void fr_trace_info(const fr_trace_t *t, fr_trace_info_t *info);
 /* Copies samples [first, first+count) of a channel of a DONE capture into out
  * and returns their CRC-32 in *crc. Returns the number copied, or FR_E_STATE

@@ -45,6 +45,15 @@ Refusal from_error(const fr_param_error_t& e, const fr_params_t& p) {
 }
 }  // namespace
 
+Refusal code_refusal(int32_t rc, const char* what) {
+  Refusal r;
+  if (rc == FR_OK) return r;
+  r.code = rc;
+  r.param = what;
+  r.reason = std::string(what) + ": " + fr_strerror(rc);
+  return r;
+}
+
 std::string describe_range(const fr_param_desc_t& d) {
   return std::string((d.flags & FR_PF_MIN_EXCLUSIVE) ? "(" : "[") + num(d.min) + ", " + num(d.max) +
          "]";

@@ -22,6 +22,10 @@ struct Refusal {
   bool ok() const { return code == FR_OK; }
 };
 
+// A command's result code as a Refusal (ok for FR_OK), named after the command:
+// e.g. code_refusal(FR_E_STATE, "enable") -> {FR_E_STATE, "enable", "enable: <why>"}.
+Refusal code_refusal(int32_t rc, const char* what);
+
 // The allowed range of a parameter as text, e.g. "(0, 100000]" or "[-inf, 1000]".
 std::string describe_range(const fr_param_desc_t& d);
 

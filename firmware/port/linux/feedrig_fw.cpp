@@ -54,6 +54,7 @@ namespace {
 
 using lcmport::mono_ns;
 using lcmport::wall_us;
+using port::code_refusal;
 using port::Refusal;
 
 constexpr const char* kProg = "feedrig-fw";
@@ -289,15 +290,6 @@ class FirmwareNode {
     pub_.publish(ch_ack_, a);
   }
 
-  static Refusal code_result(int32_t rc, const char* what) {
-    Refusal r;
-    if (rc == FR_OK) return r;
-    r.code = rc;
-    r.param = what;
-    r.reason = std::string(what) + ": " + fr_strerror(rc);
-    return r;
-  }
-
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_drive_command m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
@@ -307,13 +299,13 @@ class FirmwareNode {
     ++requests_handled_;
     switch (m.command) {
       case lcmt_drive_command::ENABLE:
-        ack(m.request_id, m.command, code_result(drive_.enable(), "enable"));
+        ack(m.request_id, m.command, code_refusal(drive_.enable(), "enable"));
         break;
       case lcmt_drive_command::DISABLE:
-        ack(m.request_id, m.command, code_result(drive_.disable(), "disable"));
+        ack(m.request_id, m.command, code_refusal(drive_.disable(), "disable"));
         break;
       case lcmt_drive_command::CLEAR_FAULTS:
-        ack(m.request_id, m.command, code_result(drive_.clear_faults(), "clear_faults"));
+        ack(m.request_id, m.command, code_refusal(drive_.clear_faults(), "clear_faults"));
         break;
       case lcmt_drive_command::STATUS:
         publish_status(m.request_id);
@@ -348,7 +340,7 @@ class FirmwareNode {
       case lcmt_test_move::SINE: mv.kind = FR_MOVE_SINE; break;
       case lcmt_test_move::TRAPEZOID: mv.kind = FR_MOVE_TRAPEZOID; break;
       default:
-        ack(m.request_id, lcmt_drive_ack::START_MOVE, code_result(FR_E_ARG, "move.kind"));
+        ack(m.request_id, lcmt_drive_ack::START_MOVE, code_refusal(FR_E_ARG, "move.kind"));
         return;
     }
     mv.amplitude_m = m.amplitude_m;

@@ -159,7 +159,8 @@ class Plant {
     return s;
   }
   // Advance one tick holding `a` (zero-order hold), then tick += 1.
-  void step(const fr_actuation_t& a);
+  // (gnu::hot: placed with the firmware's tick, see LinkedRig::run_ticks)
+  [[gnu::hot]] void step(const fr_actuation_t& a);
   // External (cutting) force along X at the "payload" point [N], held until changed.
   void set_external_force_n(double f) { f_ext_ = f; }
   double external_force_n() const { return f_ext_; }
