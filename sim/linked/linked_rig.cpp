@@ -38,6 +38,13 @@ LinkedRig::TestRun LinkedRig::run_test(const std::vector<std::string>& signals, 
                                        std::uint32_t pre_trigger, std::uint32_t length, std::uint64_t seed,
                                        const fr_move_t& move, std::uint32_t n_ticks, bool stop_on_fault) {
   TestRun run;
+  const std::uint64_t hold = std::uint64_t{pre_trigger} * decimation;  // ticks at rest before the move
+  if (hold > UINT32_MAX) {  // refused before anything is done
+    run.refusal = port::Refusal{FR_E_RANGE, "pre_trigger",
+                                "pre_trigger: pre_trigger x decimation must be at most " +
+                                    std::to_string(UINT32_MAX) + " ticks"};
+    return run;
+  }
   drive_.disable();
   drive_.clear_faults();
   reset_plant(seed);
@@ -47,15 +54,7 @@ LinkedRig::TestRun LinkedRig::run_test(const std::vector<std::string>& signals, 
     run.refusal = port::code_refusal(rc, "enable");
     return run;
   }
-  if (pre_trigger != 0) {
-    const std::uint64_t hold = std::uint64_t{pre_trigger} * decimation;
-    if (hold > UINT32_MAX) {
-      run.refusal = port::Refusal{FR_E_RANGE, "pre_trigger",
-                                  "pre_trigger: pre_trigger x decimation must be at most 4294967295 ticks"};
-      return run;
-    }
-    run.ticks_run += run_ticks(static_cast<std::uint32_t>(hold), stop_on_fault);
-  }
+  if (hold != 0) run.ticks_run += run_ticks(static_cast<std::uint32_t>(hold), stop_on_fault);
   run.refusal = drive_.start_move(move);
   if (!run.refusal.ok()) return run;
   run.ticks_run += run_ticks(n_ticks, stop_on_fault);

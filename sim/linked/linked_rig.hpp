@@ -32,7 +32,7 @@ class LinkedRig {
   // So the lockstep loop has the same layout in the Python module as in
   // linked_bench, and code added elsewhere does not move it. On the 2-core
   // AMD EPYC (Zen) machine this was measured on, layout alone moved the same
-  // loop between 66 and 92 ns per tick (the module's had been 73 against the
+  // loop between 67 and 92 ns per tick (the module's had been 73 against the
   // benchmark's 69; both are 69 with this).
   [[gnu::hot, gnu::aligned(4096)]] std::uint32_t run_ticks(std::uint32_t n, bool stop_on_fault);
 

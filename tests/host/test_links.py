@@ -328,6 +328,8 @@ def test_linked_run_test_refusals_match_the_steps() -> None:
         assert r.run(StepTest(0.1, 0.01)).n_samples == 200
         with pytest.raises(ValueError, match="pre_trigger x decimation must be at most 4294967295 ticks"):
             r.run(StepTest(0.1, 10.0), pre_trigger=5000, decimation=1_000_000)
+        before = r.status()
         ran, refused, *_ = r.link.run_test(["ref_m"], 1_000_000, 5000, 5001, 3, "step", 0.1, 10.0,
                                            0.0, 0.0, 0.0, 200000, True)
-        assert ran == 0 and refused["param"] == "pre_trigger"
+        assert ran == 0 and refused["param"] == "pre_trigger" and "4294967295" in refused["reason"]
+        assert r.status() == before  # refused before anything was done
