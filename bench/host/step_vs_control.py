@@ -96,11 +96,20 @@ def main() -> None:
             t0 = time.perf_counter()
             lk.run_ticks(2000, True)
             native.append(time.perf_counter() - t0)
+        # the one native call Rig.run makes in process: the steps, the loop, the read-back
+        call = []
+        run_args = (list(rig.channels), 1, 0, 2000, rig.seed, "step", 0.1, 0.1, 0.0, 0.0, 0.0, 2000, True)
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            lk.run_test(*run_args)
+            call.append(time.perf_counter() - t0)
     x_ctrl = np.asarray(resp.outputs).ravel()
     diff = float(np.max(np.abs(tr["encoder_m"] - x_ctrl)))
     o, c = statistics.median(ours), statistics.median(theirs)
     print(f"step_python_api_ms paper-rigid 2000 ticks {o * 1e3:.3f}")
     print(f"python_control_forced_response_ms 2000 points {c * 1e3:.3f}")
+    print(f"native_run_test_ms 2000 ticks {statistics.median(call) * 1e3:.3f} (the in-process call: steps, loop, "
+          f"status, trace info, capture copy)")
     print(f"native_lockstep_loop_ms 2000 ticks {statistics.median(native) * 1e3:.3f}")
     print(f"speedup {c / o:.1f}x (goal >= 150x); max |x_rig - x_control| = {diff:.3e} m; "
           f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
