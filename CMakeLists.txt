@@ -25,6 +25,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 include(cmake/FeedrigWarnings.cmake)
+include(cmake/FeedrigTickLto.cmake)
 
 add_subdirectory(lcm_types)
 add_subdirectory(firmware)

@@ -23,6 +23,7 @@ function(feedrig_add_firmware target)
 endfunction()
 
 feedrig_add_firmware(feedrig_firmware)
+feedrig_tick_lto_objects(feedrig_firmware)  # see cmake/FeedrigTickLto.cmake
 
 # The same sources under AddressSanitizer and UBSan, for the sanitizer test run.
 if(FEEDRIG_SANITIZERS)

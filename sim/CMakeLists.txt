@@ -7,5 +7,7 @@ target_include_directories(feedrig_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_link_libraries(feedrig_sim PUBLIC Eigen3::Eigen tomlplusplus::tomlplusplus feedrig_firmware)
 target_compile_definitions(feedrig_sim PUBLIC FEEDRIG_RIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/rigs")
 feedrig_cxx_warnings(feedrig_sim)
+# Plant::step is part of the linked rig's tick (see cmake/FeedrigTickLto.cmake)
+set_source_files_properties(src/plant.cpp PROPERTIES COMPILE_OPTIONS "${FEEDRIG_TICK_LTO_COMPILE}")
 add_subdirectory(linked)
 add_subdirectory(port)

@@ -289,6 +289,8 @@ def _versions() -> dict[str, str]:
 
 
 def _int_in(name: str, v: Any, lo: int, hi: int) -> int:
+    if type(v) is int and lo <= v <= hi:  # the common case first (bool is not int here either)
+        return v
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= int(v) <= hi:
         raise ValueError(f"{name} must be an integer in [{lo}, {hi}] (got {v!r})")
     return int(v)
@@ -385,9 +387,13 @@ class Rig:
                 a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0))
         run_test = getattr(link, "run_test", None)
         if run_test is not None:  # in process: the steps below and the read-back in one native call
-            ran, refused, status, info, whole = run_test(list(chans), decimation, pre_trigger, length,
-                                                         self.seed, *move, n_ticks, stop_on_fault)
+            ran, refused, outcome, whole = run_test(chans, decimation, pre_trigger, length,
+                                                    self.seed, *move, n_ticks, stop_on_fault)
             _raise_refusal(refused, DriveError)
+            # the drive armed exactly these names (it takes only its own), in this order
+            (state, n, first_tick, trigger_tick, kept_pre, decim,
+             faults, first_fault, limit_events) = outcome
+            names: Sequence[str] = chans
         else:
             link.disable()
             link.clear_faults()
@@ -402,29 +408,31 @@ class Rig:
             status = link.status()
             info = link.trace_info()
             whole = None
-        faults = list(status["faults"])
-        n = int(info["n_samples"])
+            faults, first_fault, limit_events = list(status["faults"]), status["first_fault"], list(status["limit_events"])
+            state, n, names = info["state"], int(info["n_samples"]), info["channels"]
+            first_tick, trigger_tick = int(info["first_tick"]), int(info["trigger_tick"])
+            kept_pre, decim = int(info["pre_trigger"]), int(info["decimation"])
         # a fault ends the capture early (the drive freezes it on the fault
         # tick): the shorter trace comes back with its faults; otherwise it must be whole
-        if info["state"] != "done" or (not faults and n != length):
-            raise TraceError(f"trace: capture incomplete ({n} of {length} samples, state {info['state']}) "
+        if state != "done" or (not faults and n != length):
+            raise TraceError(f"trace: capture incomplete ({n} of {length} samples, state {state}) "
                              f"after {ran} ticks" + (f"; faults: {', '.join(faults)}" if faults else ""))
         if whole is not None:  # in process: the whole capture in one copy (and disabled), nothing to check
-            data = dict(zip(info["channels"], whole.T))  # a column view per channel
+            data = dict(zip(names, whole.T))  # a column view per channel
         else:
-            data = {name: self._read_channel(c, n) for c, name in enumerate(info["channels"])}
+            data = {name: self._read_channel(c, n) for c, name in enumerate(names)}
             link.disable()
         meta = {
             "rig": self.info["name"], "rig_path": self._rig_path_str, "rig_version": self.info["version"],
             "link": link.name, "seed": self.seed, "payload_kg": self.info["payload_kg"],
             "gains": dict(self._gains_dict) if self._gains_dict is not None else None,
             "test": {"kind": test.kind, **a}, "ticks_run": ran,
-            "tick_s": self.tick_s, "limit_events": list(status["limit_events"]),
-            "first_fault": status["first_fault"], "versions": dict(self._versions),
+            "tick_s": self.tick_s, "limit_events": limit_events,
+            "first_fault": first_fault, "versions": dict(self._versions),
         }
-        return Trace(channels=data, sample_period_s=self.tick_s * int(info["decimation"]),
-                     first_tick=int(info["first_tick"]), trigger_tick=int(info["trigger_tick"]),
-                     pre_trigger=int(info["pre_trigger"]), metadata=meta, faults=faults, tick_s=self.tick_s)
+        # positional (keywords cost a microsecond here): channels, sample_period_s, first_tick,
+        # trigger_tick, pre_trigger, metadata, faults, tick_s
+        return Trace(data, self.tick_s * decim, first_tick, trigger_tick, kept_pre, meta, faults, self.tick_s)
 
     def _read_channel(self, channel: int, n: int) -> FloatArray:
         out = np.empty(n, dtype=np.float64)
@@ -476,8 +484,9 @@ class LinkedLink:
         self.disable, self.enable, self.clear_faults = r.disable, r.enable, r.clear_faults
         self.reset_plant, self.arm_trace, self.start_move = r.reset_plant, r.arm_trace, r.start_move
         self.run_ticks, self.status, self.trace_info = r.run_ticks, r.status, r.trace_info
-        #: Rig.run's steps and read-back in one call:
-        #: (ticks run, None, status, trace_info, rows (samples, channels)) or (ticks run, refusal, None, None, None)
+        #: Rig.run's steps and read-back in one call: (ticks run, None, outcome, rows (samples, channels))
+        #: or (ticks run, refusal, None, None); outcome = (trace state, samples, first tick, trigger tick,
+        #: pre-trigger samples, decimation, faults, first fault, limit events)
         self.run_test = r.run_test
 
     def __getattr__(self, name: str) -> Any:

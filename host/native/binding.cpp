@@ -87,6 +87,11 @@ feedrig::sim::Rig load(const std::string& path, std::optional<double> payload_kg
   return rig;
 }
 
+const char* trace_state_name(fr_trace_state_t s) {
+  static const char* const kNames[] = {"idle", "armed", "triggered", "done"};
+  return kNames[s];
+}
+
 // The drive's status as the host's Link.status() gives it.
 py::dict status_dict(LinkedRig& r) {
   const feedrig::port::DriveStatus s = r.drive().status();
@@ -102,8 +107,7 @@ py::dict status_dict(LinkedRig& r) {
   d["missing_samples"] = s.missing_total;
   d["params_applied"] = s.params_applied;
   d["params_refused"] = s.params_refused;
-  const char* ts[] = {"idle", "armed", "triggered", "done"};
-  d["trace_state"] = ts[s.trace_state];
+  d["trace_state"] = trace_state_name(s.trace_state);
   return d;
 }
 
@@ -112,8 +116,7 @@ py::dict trace_info_dict(LinkedRig& r) {
   fr_trace_info_t info;
   fr_trace_info(&r.drive().axis().trace, &info);
   py::dict d;
-  const char* ts[] = {"idle", "armed", "triggered", "done"};
-  d["state"] = ts[info.state];
+  d["state"] = trace_state_name(info.state);
   std::vector<std::string> ch;
   for (int c = 0; c < info.n_channels; ++c) ch.emplace_back(fr_signal_name(static_cast<fr_signal_t>(info.signals[c])));
   d["channels"] = ch;
@@ -124,6 +127,21 @@ py::dict trace_info_dict(LinkedRig& r) {
   d["decimation"] = info.decimation;
   d["tick_s"] = r.drive().axis().params.tick_s;
   return d;
+}
+
+// What Rig.run reads back after a test in process, as plain values (a dict
+// each for the status and the trace info were about 5 us of a 0.17 ms test):
+// (trace state, samples captured, first tick, trigger tick, pre-trigger samples,
+//  decimation, fault names, first fault name or None, limit event names); the
+// fields of those names in status() and trace_info().
+py::tuple test_outcome(LinkedRig& r) {
+  fr_trace_info_t info;
+  fr_trace_info(&r.drive().axis().trace, &info);
+  const feedrig::port::DriveStatus s = r.drive().status();
+  return py::make_tuple(trace_state_name(info.state), info.n_samples, info.first_tick, info.trigger_tick,
+                        info.pre_trigger, info.decimation, feedrig::port::fault_names(s.faults),
+                        s.first_fault ? py::object(py::str(fr_fault_name(s.first_fault))) : py::none(),
+                        feedrig::port::limit_names(s.limits_seen));
 }
 
 // The whole finished capture in one copy: shape (samples, channels), one column
@@ -241,16 +259,17 @@ PYBIND11_MODULE(_native, m) {
                           double amplitude_m, double duration_s, double frequency_hz, double v_max_m_s,
                           double a_max_m_s2, std::uint32_t n_ticks, bool stop_on_fault) -> py::object {
         // Rig.run's whole sequence in one call (LinkedRig::run_test), then what
-        // it reads back, then disable: (ticks run, None, status(), trace_info(),
-        // read_trace_all()), or (ticks run, the first refusal, None, None, None).
-        // Positional arguments only: keyword parsing is a measurable part of a linked run.
+        // it reads back, then disable: (ticks run, None, test_outcome(), the
+        // capture as read_trace_all() gives it), or (ticks run, the first
+        // refusal, None, None). Positional arguments only: keyword parsing is a
+        // measurable part of a linked run.
         const py::object none = py::none();
         const std::optional<fr_move_t> mv = make_move(kind, amplitude_m, duration_s, frequency_hz, v_max_m_s, a_max_m_s2);
-        if (!mv) return py::make_tuple(0, code_result(FR_E_ARG, "move.kind"), none, none, none);
+        if (!mv) return py::make_tuple(0, code_result(FR_E_ARG, "move.kind"), none, none);
         const LinkedRig::TestRun run =
             r.run_test(signals, decimation, pre_trigger, length, seed, *mv, n_ticks, stop_on_fault);
-        if (!run.refusal.ok()) return py::make_tuple(run.ticks_run, refusal(run.refusal), none, none, none);
-        py::tuple out = py::make_tuple(run.ticks_run, none, status_dict(r), trace_info_dict(r), trace_rows(r));
+        if (!run.refusal.ok()) return py::make_tuple(run.ticks_run, refusal(run.refusal), none, none);
+        py::tuple out = py::make_tuple(run.ticks_run, none, test_outcome(r), trace_rows(r));
         r.drive().disable();
         return out;
       })

@@ -27,13 +27,14 @@ class LinkedRig {
   // Advance n lockstep ticks; with stop_on_fault, stop after the tick on which
   // the drive faulted. Returns the number of ticks run.
   //
-  // Code layout: this loop, Plant::step and fr_axis_step are "hot" functions,
-  // which GCC places together in that (link) order, and this one starts a page.
-  // So the lockstep loop has the same layout in the Python module as in
-  // linked_bench, and code added elsewhere does not move it. On the 2-core
-  // AMD EPYC (Zen) machine this was measured on, layout alone moved the same
-  // loop between 67 and 92 ns per tick (the module's had been 73 against the
-  // benchmark's 69; both are 69 with this).
+  // In the Python module and linked_bench, which are linked with LTO, the
+  // tick (fr_axis_step, Plant::sense and Plant::step) is inlined into this
+  // loop (cmake/FeedrigTickLto.cmake): 506 -> 455 instructions per tick on
+  // paper-rigid, linked_bench 66 -> 59 ns. Code layout: the loop, Plant::step
+  // and fr_axis_step are "hot" functions, which GCC places together in that
+  // (link) order, and this one starts a page, so code added elsewhere does not
+  // move the loop. On the 2-core AMD EPYC (Zen) machine this was measured on,
+  // layout alone had moved the same loop between 67 and 92 ns per tick.
   [[gnu::hot, gnu::aligned(4096)]] std::uint32_t run_ticks(std::uint32_t n, bool stop_on_fault);
 
   // One test move from rest, in the order every link's host runs it

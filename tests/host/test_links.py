@@ -311,6 +311,23 @@ def test_linked_run_test_is_the_step_by_step_procedure(kw: dict[str, Any], param
     assert sa == sb
 
 
+@pytest.mark.parametrize("params", [{}, {"following_error_m": 0.001}])
+def test_linked_run_test_outcome_is_status_and_trace_info(params: dict[str, float]) -> None:
+    """The plain values the one call returns are the fields of status() and trace_info()."""
+    with open_rig("paper-rigid", link="linked", seed=3) as r:
+        r.set_gains(GAINS)
+        r.set_params(params)
+        ran, refused, outcome, rows = r.link.run_test(["ref_m", "encoder_m"], 2, 5, 105, 3, "step", 0.1, 0.01,
+                                                      0.0, 0.0, 0.0, 200, True)
+        st, info = r.link.status(), r.link.trace_info()
+        assert refused is None and ran == st["ticks_run"]
+        assert outcome == (info["state"], info["n_samples"], info["first_tick"], info["trigger_tick"],
+                           info["pre_trigger"], info["decimation"], st["faults"], st["first_fault"],
+                           st["limit_events"])
+        assert rows.shape == (info["n_samples"], 2) and info["channels"] == ["ref_m", "encoder_m"]
+        assert (st["faults"] == ["following_error"]) == bool(params)
+
+
 def test_linked_run_test_refusals_match_the_steps() -> None:
     """A refused step stops the one-call run where the steps would stop, with the same error,
     and nothing runs: the next run is whole."""
@@ -321,9 +338,9 @@ def test_linked_run_test_refusals_match_the_steps() -> None:
             with pytest.raises(DriveError, match=match):
                 r.run(StepTest(0.1, 0.01), channels=channels)
             assert r.status()["ticks_run"] == 0
-        ran, refused, status, info, rows = r.link.run_test(["ref_m"], 1, 0, 200, 3, "warp", 0.1, 0.01,
-                                                           0.0, 0.0, 0.0, 200, True)
-        assert (ran, status, info, rows) == (0, None, None, None)
+        ran, refused, outcome, rows = r.link.run_test(["ref_m"], 1, 0, 200, 3, "warp", 0.1, 0.01,
+                                                      0.0, 0.0, 0.0, 200, True)
+        assert (ran, outcome, rows) == (0, None, None)
         assert refused["param"] == "move.kind" and refused["reason"].startswith("move.kind: ")
         assert r.run(StepTest(0.1, 0.01)).n_samples == 200
         with pytest.raises(ValueError, match="pre_trigger x decimation must be at most 4294967295 ticks"):
