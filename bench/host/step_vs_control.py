@@ -2,7 +2,12 @@
 measured side by side with python-control's forced_response on the same linear
 model (the Fig. 8 cascade with Table 2 values, closed loop) and time grid.
 
-    .venv/bin/python bench/host/step_vs_control.py [--repeat N]
+    .venv/bin/python bench/host/step_vs_control.py [--rounds N]
+
+The two are timed in alternating rounds (20 steps, then 3 forced_response
+calls), and the speedup is the median over rounds of each round's ratio of
+medians: on a machine whose speed changes within seconds (a shared VM), each
+ratio then compares calls made under the same conditions.
 """
 
 from __future__ import annotations
@@ -61,7 +66,7 @@ def closed_loop(g: feedrig.Gains) -> control.StateSpace:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=200)
+    ap.add_argument("--rounds", type=int, default=30)
     args = ap.parse_args()
     g = PAPER_TABLE3["non_optimized"]
     sys_cl = closed_loop(g)
@@ -70,23 +75,29 @@ def main() -> None:
     with feedrig.open_rig("paper-rigid") as rig:
         rig.set_gains(g)
         test = feedrig.StepTest(0.1, 0.1)
-        rig.run(test)  # warm
-        ours, theirs = [], []
+        for _ in range(20):  # warm
+            tr = rig.run(test)
+        ours, theirs, ratios = [], [], []
         # in one run, in alternating blocks (interleaving single calls would let
         # each evict the other's caches)
-        for _ in range(3):
-            for _ in range(args.repeat):
+        for _ in range(args.rounds):
+            block = []
+            for _ in range(20):
                 t0 = time.perf_counter()
                 tr = rig.run(test)
-                ours.append(time.perf_counter() - t0)
-            for _ in range(max(3, args.repeat // 10)):
+                block.append(time.perf_counter() - t0)
+            block_c = []
+            for _ in range(3):
                 t0 = time.perf_counter()
                 resp = control.forced_response(sys_cl, T=t, U=r)
-                theirs.append(time.perf_counter() - t0)
+                block_c.append(time.perf_counter() - t0)
+            ours += block
+            theirs += block_c
+            ratios.append(statistics.median(block_c) / statistics.median(block))
         # the native lockstep loop alone (with the same trace armed), for the breakdown
         native = []
         lk = rig.link
-        for _ in range(args.repeat):
+        for _ in range(200):
             lk.disable()
             lk.clear_faults()
             lk.reset_plant(0)
@@ -99,7 +110,7 @@ def main() -> None:
         # the one native call Rig.run makes in process: the steps, the loop, the read-back
         call = []
         run_args = (list(rig.channels), 1, 0, 2000, rig.seed, "step", 0.1, 0.1, 0.0, 0.0, 0.0, 2000, True)
-        for _ in range(args.repeat):
+        for _ in range(200):
             t0 = time.perf_counter()
             lk.run_test(*run_args)
             call.append(time.perf_counter() - t0)
@@ -109,10 +120,12 @@ def main() -> None:
     print(f"step_python_api_ms paper-rigid 2000 ticks {o * 1e3:.3f}")
     print(f"python_control_forced_response_ms 2000 points {c * 1e3:.3f}")
     print(f"native_run_test_ms 2000 ticks {statistics.median(call) * 1e3:.3f} (the in-process call: steps, loop, "
-          f"status, trace info, capture copy)")
+          f"outcome, capture copy)")
     print(f"native_lockstep_loop_ms 2000 ticks {statistics.median(native) * 1e3:.3f}")
-    print(f"speedup {c / o:.1f}x (goal >= 150x); max |x_rig - x_control| = {diff:.3e} m; "
-          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
+    q = statistics.quantiles(ratios, n=4)
+    print(f"speedup {statistics.median(ratios):.1f}x (goal >= 150x; median of {len(ratios)} rounds' ratios, "
+          f"quartiles {q[0]:.1f}-{q[2]:.1f}x; ratio of the overall medians {c / o:.1f}x); "
+          f"max |x_rig - x_control| = {diff:.3e} m; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
 
 
 if __name__ == "__main__":
