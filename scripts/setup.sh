@@ -78,6 +78,6 @@ if [[ ! -f $build_dir/build.ninja ]]; then
     -DFEEDRIG_TESTS=ON -DFEEDRIG_SANITIZERS=ON -DFEEDRIG_BENCH=ON >/dev/null
 fi
 out=$(cmake --build "$build_dir" 2>&1) || { printf '%s\n' "$out" >&2; exit 1; }
-if grep -qv -e '^ninja: no work to do' <<<"$out"; then
+if grep -qv -e '^ninja: no work to do' -e 'Re-checking globbed directories' <<<"$out"; then
   say "native build updated in $build_dir"
 fi
