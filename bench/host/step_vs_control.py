@@ -66,8 +66,10 @@ def closed_loop(g: feedrig.Gains) -> control.StateSpace:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rounds", type=int, default=30)
+    ap.add_argument("--rounds", type=int, default=30, help="alternating rounds, at least 2 (default 30)")
     args = ap.parse_args()
+    if args.rounds < 2:  # a median and quartiles of the rounds' ratios need two
+        ap.error(f"--rounds must be at least 2 (got {args.rounds})")
     g = PAPER_TABLE3["non_optimized"]
     sys_cl = closed_loop(g)
     t = np.arange(2000) * 50e-6
