@@ -30,7 +30,7 @@ class LinkedRig {
   // In the Python module and linked_bench, which are linked with LTO, the
   // tick (fr_axis_step, Plant::sense and Plant::step) is inlined into this
   // loop (cmake/FeedrigTickLto.cmake): 506 -> 455 instructions per tick on
-  // paper-rigid, linked_bench 66 -> 59 ns. Code layout: the loop, Plant::step
+  // paper-rigid, linked_bench 57.6 -> 50.1 ns (one A/B). Code layout: the loop, Plant::step
   // and fr_axis_step are "hot" functions, which GCC places together in that
   // (link) order, and this one starts a page, so code added elsewhere does not
   // move the loop. On the 2-core AMD EPYC (Zen) machine this was measured on,
