@@ -5,6 +5,7 @@ option(FEEDRIG_TESTS "Build the Catch2 test suites" ON)
 option(FEEDRIG_SANITIZERS "Also build the firmware tests with AddressSanitizer and UBSan" ON)
 option(FEEDRIG_BENCH "Build the benchmark programs" ON)
 option(FEEDRIG_PYTHON "Build the Python binding of the linked rig" ON)
+option(FEEDRIG_TARGET "Cross-build the firmware core for a Cortex-M and test it under qemu (cmake/FeedrigTarget.cmake)" ON)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -29,6 +30,9 @@ include(cmake/FeedrigTickLto.cmake)
 
 add_subdirectory(lcm_types)
 add_subdirectory(firmware)
+if(FEEDRIG_TARGET)
+  include(cmake/FeedrigTarget.cmake)  # after firmware/: it cross-builds that library's sources
+endif()
 add_subdirectory(sim)
 if(FEEDRIG_PYTHON)
   add_subdirectory(host/native)

@@ -19,9 +19,30 @@ cg=$(mktemp)
 valgrind --tool=callgrind --callgrind-out-file="$cg" --toggle-collect=fr_axis_step \
   "$build_dir/bench/firmware/firmware_bench" "$ticks" >/dev/null 2>"$cg.log"
 ir=$(grep -oP 'Collected : \K[0-9]+' "$cg.log")
-say "firmware_instructions_per_tick $(( ir / (ticks + ticks / 2000) )) (callgrind, -O2, x86-64; goal <= 400)"
+host_ipt=$(( ir / (ticks + ticks / 2000) ))
+say "firmware_instructions_per_tick $host_ipt (callgrind, -O2, x86-64; goal <= 400)"
 rm -f "$cg" "$cg.log"
 say "$("$build_dir/bench/firmware/firmware_bench" 4000000)"
+
+# The firmware core on the Cortex-M target (docs/target.md): instructions per
+# tick in the same scenario, counted by qemu (-icount: every instruction is
+# 1024 ns of virtual time, read with SysTick around each fr_axis_step), beside
+# the host's figure; the load at 20 kHz on a 400 MHz part, assuming one cycle
+# per instruction (qemu does not model cycles); the core's size, RAM and stack
+# against firmware/target/size-budget.txt.
+tinfo=$build_dir/target/target-build.txt
+if [[ -f $tinfo ]]; then
+  machine=$(awk '$1 == "qemu_machine" {print $2}' "$tinfo")
+  cpu=$(awk '$1 == "cpu_flags" {sub(/^cpu_flags /, ""); print}' "$tinfo")
+  line=$(firmware/target/qemu-run.sh "$machine" "$build_dir/target/tick_insns.elf" -icount shift=10)
+  ipt=$(awk '{print $2}' <<<"$line")
+  run=${line#*(}
+  say "target_instructions_per_tick $ipt (qemu $machine -icount, $cpu -O2; host x86-64 callgrind: $host_ipt; ${run%)})"
+  say "$(awk -v n="$ipt" 'BEGIN { c = 400e6 / 20e3; printf "target_tick_load_percent %.2f (%s instructions of the %d cycles a 50 us tick has on a 400 MHz part at 20 kHz, at 1 cycle per instruction (assumed: qemu does not model cycles); headroom %.2f %%)", 100 * n / c, n, c, 100 - 100 * n / c }')"
+  while IFS= read -r l; do say "$l"; done < <("$py" firmware/target/size_report.py "$build_dir/target")
+else
+  say "target_instructions_per_tick none (no target build in $build_dir: configured with -DFEEDRIG_TARGET=OFF)"
+fi
 
 # Plant: ns per tick with 10 retained modes.
 for b in "$build_dir"/bench/sim/*; do

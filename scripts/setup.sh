@@ -15,7 +15,9 @@ cd "$top"
 build_dir=${FEEDRIG_BUILD_DIR:-build}
 
 # Debian packages the build and the tests need (clang and its runtime: the
-# libFuzzer targets of the CANopen decoders; the qemu VM for the CAN tests is
+# libFuzzer targets of the CANopen decoders; gcc-arm-none-eabi, newlib and
+# qemu-system-arm: the Cortex-M target build of the firmware core and its
+# tests under qemu, docs/target.md; the qemu VM for the CAN tests is
 # installed by scripts/can-vm.sh on first use).
 DEBIAN_PACKAGES=(
   build-essential cmake ninja-build pkg-config
@@ -23,6 +25,7 @@ DEBIAN_PACKAGES=(
   catch2 libeigen3-dev libtomlplusplus-dev
   valgrind iproute2
   clang libclang-rt-14-dev
+  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 )
 
 say() { printf 'setup: %s\n' "$*" >&2; }

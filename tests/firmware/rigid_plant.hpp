@@ -60,6 +60,8 @@ class RigidPlant {
     double current_a() const { return x_(1); }
     void set_current_a(double i) { x_(1) = i; }
     uint32_t tick() const { return tick_; }
+    const Mat4& ad() const { return ad_; }
+    const Vec4& bd() const { return bd_; }
 
  private:
     Mat4 ad_;
