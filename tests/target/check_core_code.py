@@ -67,7 +67,8 @@ def main(argv: list[str]) -> int:
             if m:
                 fn = m.group(1)
             elif FUSED.search(line):
-                fused.append(f"{Path(obj).name.removesuffix('.obj')}:{fn}: {line.split(chr(9))[-1].strip()}")
+                insn = " ".join(line.split("\t")[2:]).strip()  # address, bytes, then mnemonic and operands
+                fused.append(f"{Path(obj).name.removesuffix('.obj')}:{fn}: {insn}")
     if fused:
         print(f"check_core_code: {len(fused)} fused multiply-add instructions in the core (is -ffp-contract=off "
               f"in effect?), first: {fused[0]}", file=sys.stderr)
