@@ -43,6 +43,15 @@ endforeach()
 string(REPLACE ";" "|" _fw_sources_arg "${FEEDRIG_TARGET_FIRMWARE_SOURCES}")
 
 set(FEEDRIG_TARGET_DIR ${CMAKE_BINARY_DIR}/target)
+# CMake reads a toolchain file on a build folder's first configure only: when
+# FEEDRIG_TARGET_CPU changes, start the target build afresh.
+if(EXISTS ${FEEDRIG_TARGET_DIR}/CMakeCache.txt)
+  file(STRINGS ${FEEDRIG_TARGET_DIR}/CMakeCache.txt _old_toolchain REGEX "^CMAKE_TOOLCHAIN_FILE:")
+  if(NOT _old_toolchain MATCHES "=${FEEDRIG_TARGET_TOOLCHAIN}$")
+    message(STATUS "target build: toolchain now ${FEEDRIG_TARGET_CPU}, clearing ${FEEDRIG_TARGET_DIR}")
+    file(REMOVE_RECURSE ${FEEDRIG_TARGET_DIR})
+  endif()
+endif()
 set(_launcher "")
 if(CMAKE_C_COMPILER_LAUNCHER)
   set(_launcher -DCMAKE_C_COMPILER_LAUNCHER=${CMAKE_C_COMPILER_LAUNCHER})
