@@ -34,8 +34,10 @@ add_library(feedrig_firmware STATIC ${FEEDRIG_FIRMWARE_SOURCES})
 target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include)
 feedrig_firmware_warnings(feedrig_firmware)
 # -fcallgraph-info=su: each object's call graph with stack frames (the size report
-# takes the tick's worst-case stack from it)
+# takes the tick's worst-case stack from it). Not through a compiler launcher:
+# ccache restores the object from its cache but not this side output.
 target_compile_options(feedrig_firmware PRIVATE -O2 -fcallgraph-info=su)
+set_target_properties(feedrig_firmware PROPERTIES C_COMPILER_LAUNCHER "")
 
 # Every program below links the same test-side code with the same warnings.
 function(feedrig_target_program name)

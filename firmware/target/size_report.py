@@ -60,9 +60,10 @@ def tick_stack(objects: list[str], root: str = "fr_axis_step") -> tuple[int, lis
     frames: dict[str, int] = {}
     calls: dict[str, set[str]] = {}
     for obj in objects:
-        ci = Path(obj[: -len(".obj")] if obj.endswith(".obj") else obj).with_suffix(".ci")
+        ci = Path(obj.removesuffix(".obj") + ".ci")  # gcc's auxiliary name: x.c.obj -> x.c.ci
         if not ci.is_file():
-            ci = Path(obj[: -len(".obj")] + ".ci")
+            raise SystemExit(f"size_report: no call graph {ci.name} beside {Path(obj).name} "
+                             "(the core must be compiled with -fcallgraph-info=su, not through a compiler cache)")
         text = ci.read_text()
         for title, label in NODE.findall(text):
             m = FRAME.search(label)
