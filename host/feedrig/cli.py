@@ -5,9 +5,14 @@ Every sub-command lives in a module of ``feedrig.commands`` that defines
 options to each and maps errors to exit codes:
 
 - 0: success;
-- 2: bad usage or bad input (a one-line reason on stderr);
+- 2: bad usage or bad input, refused before anything runs (a one-line reason on
+  stderr naming the option): numbers are checked by :func:`int_option` /
+  :func:`float_option`, output paths by :func:`check_output_paths`, the rig name,
+  and the bus address (:func:`_check_bus_free`), all here;
 - 1: a run that failed (fault, timeout, lost link), with the reason in the JSON
-  object on stdout when ``--json``.
+  object on stdout when ``--json``;
+- 130 / 143: interrupted by SIGINT / SIGTERM (:class:`Interrupted`; tune, compare
+  and reproduce save their run folder first, marked interrupted).
 
 With ``--json`` exactly one JSON object is written to stdout and nothing else.
 
@@ -25,19 +30,50 @@ import argparse
 import importlib
 import json
 import math
+import os
 import pkgutil
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from feedrig.rig import FeedrigError, LinkError, ParamRefused, Rig, RigFileError, TraceError, DriveError
 
-__all__ = ["main", "UsageError", "RunFailed", "emit", "add_common", "parse_gains", "parse_float_list",
-           "rig_from_args"]
+__all__ = ["main", "UsageError", "RunFailed", "Interrupted", "emit", "add_common", "parse_gains",
+           "parse_float_list", "rig_from_args", "int_option", "float_option", "check_output_paths",
+           "SEED_MAX", "OUTPUT_DIR_OPTIONS", "OUTPUT_FILE_OPTIONS", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE",
+           "EXIT_SIGINT", "EXIT_SIGTERM"]
+
+#: exit statuses of every command (README "Exit status")
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 128 + 2, 128 + 15
+
+#: the largest --seed (the plant's noise generator takes a 64-bit seed; compare and
+#: reproduce count seeds up from it)
+SEED_MAX = 2**32 - 1
 
 
 class UsageError(Exception):
     """Bad usage or bad input: exit status 2."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM while a command runs (main() turns SIGTERM into this too): exit status
+    128 + ``signum`` (130, 143). A command that saved its work raises it again with ``payload``
+    (the run folder, what it holds), which goes into the JSON output."""
+
+    def __init__(self, signum: int = 2, payload: dict[str, Any] | None = None) -> None:
+        super().__init__(signal_name(signum))
+        self.signum = int(signum)
+        self.payload = payload or {}
+
+
+def signal_name(signum: int) -> str:
+    import signal
+
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
 
 
 class RunFailed(Exception):
@@ -72,6 +108,133 @@ def emit(args: argparse.Namespace, obj: dict[str, Any], text: str | None = None)
     elif text is not None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     sys.stdout.flush()
+
+
+def int_option(name: str, lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type`` for an integer option in [lo, hi]: UsageError naming the option
+    and the range otherwise (exit 2)."""
+    rng = _range_text(lo, hi, False, False)
+
+    def conv(s: str) -> int:
+        try:
+            v = int(s.strip(), 10)
+        except ValueError:
+            raise UsageError(f"{name}: expected an integer {rng} (got {s!r})") from None
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise UsageError(f"{name}: must be {rng} (got {v})")
+        return v
+
+    return conv
+
+
+def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
+    if lo is not None and hi is not None:
+        return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    if lo is not None:
+        return f"{'>' if lo_open else '>='} {lo:g}"
+    if hi is not None:
+        return f"{'<' if hi_open else '<='} {hi:g}"
+    return "(any finite number)"
+
+
+def float_option(name: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+                 hi_open: bool = False, nonzero: bool = False, off: bool = False,
+                 unit: str = "") -> Callable[[str], float]:
+    """An argparse ``type`` for a finite number in the range (``lo_open``/``hi_open``: the bound
+    itself excluded; ``nonzero``: 0 refused; ``off``: 'off'/'inf'/'none' give infinity). NaN,
+    infinity (unless ``off``), a non-number or a value out of range: UsageError naming the
+    option and the range (exit 2)."""
+    rng = _range_text(lo, hi, lo_open, hi_open) + (f" {unit}" if unit else "") + (", not 0" if nonzero else "")
+
+    def conv(s: str) -> float:
+        if off and s.strip().lower() in ("off", "inf", "none"):
+            return math.inf
+        try:
+            v = float(s)
+        except ValueError:
+            raise UsageError(f"{name}: expected a number {rng} (got {s!r})") from None
+        bad = (not math.isfinite(v) or (lo is not None and (v <= lo if lo_open else v < lo))
+               or (hi is not None and (v >= hi if hi_open else v > hi)) or (nonzero and v == 0.0))
+        if bad:
+            raise UsageError(f"{name}: must be a finite number {rng}" + (" or 'off'" if off else "") + f" (got {s!r})")
+        return v
+
+    return conv
+
+
+#: options that name an output directory / file (checked by main() before anything runs)
+OUTPUT_DIR_OPTIONS = ("out",)
+OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export")
+
+
+def _probe_dir(d: Path) -> str | None:
+    """Why a file cannot be made in the existing directory ``d`` (None: it can)."""
+    import tempfile
+
+    if not d.is_dir():
+        return f"{d} is not a directory"
+    try:
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".feedrig-probe-")
+    except OSError as e:
+        return f"cannot write in {d} ({e.strerror or e})"
+    os.close(fd)
+    os.unlink(tmp)
+    return None
+
+
+def _nearest_existing(p: Path) -> Path:
+    q = p
+    while not q.exists() and q != q.parent:
+        q = q.parent
+    return q
+
+
+def check_output_paths(args: argparse.Namespace) -> None:
+    """Every output path the command was given (--out DIR, --trace-out, --plot, --export) can be
+    written, checked before anything runs: UsageError (exit 2) naming the option otherwise. Leaves
+    nothing behind (a probe file is made and removed; no directory is created)."""
+    for dest in OUTPUT_DIR_OPTIONS:
+        v = getattr(args, dest, None)
+        if v is None:
+            continue
+        opt = "--" + dest.replace("_", "-")
+        p = Path(v)
+        if p.exists() and not p.is_dir():
+            raise UsageError(f"{opt}: {v} exists and is not a directory")
+        base = _nearest_existing(p.absolute())
+        if not base.is_dir():
+            raise UsageError(f"{opt}: cannot make {v}: {base} is not a directory")
+        why = _probe_dir(base)
+        if why:
+            raise UsageError(f"{opt}: cannot make {v}: {why}" if base != p.absolute() else f"{opt}: {why}")
+    for dest in OUTPUT_FILE_OPTIONS:
+        v = getattr(args, dest, None)
+        if v is None or not isinstance(v, str):
+            continue
+        opt = "--" + dest.replace("_", "-")
+        p = Path(v)
+        if p.is_dir():
+            raise UsageError(f"{opt}: {v} is a directory (give a file name)")
+        parent = p.absolute().parent
+        if not parent.exists():
+            # inside --out DIR (made by the run) is fine when DIR itself can be made
+            out = getattr(args, "out", None)
+            if out is not None and _inside(parent, Path(out).absolute()):
+                continue
+            raise UsageError(f"{opt}: cannot write {v}: no directory {parent}")
+        why = _probe_dir(parent)
+        if why:
+            raise UsageError(f"{opt}: cannot write {v}: {why}")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise UsageError(f"{opt}: cannot write {v}: not writable")
+
+
+def _inside(p: Path, d: Path) -> bool:
+    try:
+        p.relative_to(d)
+        return True
+    except ValueError:
+        return False
 
 
 def parse_float_list(s: str, name: str, n: int | None = None) -> list[float]:
@@ -115,8 +278,10 @@ def add_common(p: argparse.ArgumentParser, *, pair: bool = True) -> None:
                    help="rig name (paper-rigid, paper-flexible, realistic) or path to a rig file "
                         "(default paper-flexible; with --attach the pair's)")
     g.add_argument("--link", default="linked", choices=["linked", "lcm", "can"], help="how to reach firmware and plant")
-    g.add_argument("--load-kg", type=float, default=None, metavar="KG", help="payload on the workbench [kg] (default: the rig's)")
-    g.add_argument("--seed", type=int, default=0, help="seed for noise and optimisers")
+    g.add_argument("--load-kg", type=float_option("--load-kg", 0.0, 1000.0, unit="kg"), default=None, metavar="KG",
+                   help="payload on the workbench [kg], 0..1000 (default: the rig's)")
+    g.add_argument("--seed", type=int_option("--seed", 0, SEED_MAX), default=0, metavar="N",
+                   help=f"seed for noise and optimisers, 0..{SEED_MAX} (default 0)")
     g.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     g.add_argument("--out", default=None, metavar="DIR", help="write results into DIR")
     if pair:
@@ -208,6 +373,36 @@ def _take_pair(args: argparse.Namespace) -> None:
                                        "plant_node": state.get("plant_node")})}
 
 
+def _check_rig_name(args: argparse.Namespace) -> None:
+    """--rig names a shipped rig or a rig file (exit 2 before anything runs otherwise)."""
+    from feedrig.rig import resolve_rig
+
+    rig = getattr(args, "rig", None)
+    if isinstance(rig, str):
+        try:
+            resolve_rig(rig)
+        except RigFileError as e:
+            raise UsageError(f"--rig: {str(e).removeprefix('rig: ')}") from None
+
+
+def _check_bus_free(args: argparse.Namespace) -> None:
+    """One drive per bus address: a command that would start its own firmware/plant pair on a
+    CAN interface (--can-if, default vcan0) or an LCM prefix (--prefix) where `feedrig rig up`
+    has one up is refused before anything starts (exit 2). `feedrig rig up` makes the same check
+    (commands/rig_cmd.py); a pair spawned without --prefix gets a prefix of its own."""
+    from feedrig.links import procs
+
+    link = getattr(args, "link", None)
+    if args.command == "rig" or link not in ("lcm", "can") or getattr(args, "attach", False):
+        return
+    key = (getattr(args, "can_if", None) or "vcan0") if link == "can" else getattr(args, "prefix", None)
+    if key is None:
+        return
+    why = procs.bus_conflict(link, key, starting=f"`feedrig {args.command}`")
+    if why:
+        raise UsageError(why)
+
+
 def rig_from_args(args: argparse.Namespace) -> Rig:
     """Open the rig the common options name: --rig, --link, --seed, --load-kg, and with --attach
     the running pair (found by main(); --prefix / --can-if without --attach go to the pair that
@@ -240,7 +435,10 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     import feedrig.commands as cmds
 
-    parser = _Parser(prog="feedrig", description="Rehearsal rig and tuner for linear-motor feed axes.")
+    parser = _Parser(prog="feedrig", description="Rehearsal rig and tuner for linear-motor feed axes.",
+                     epilog="exit status: 0 done; 1 a run that failed; 2 bad usage or input (one line on stderr, "
+                            "nothing run); 130/143 interrupted by SIGINT/SIGTERM (run folder saved, marked "
+                            "interrupted). With --json one JSON object on stdout.")
     from feedrig import __version__
 
     parser.add_argument("--version", action="version", version=f"feedrig {__version__}")
@@ -253,32 +451,70 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupted(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns the exit status (0 ok, 1 a run that failed, 2 bad usage or
+    input, 130 / 143 interrupted by SIGINT / SIGTERM). SIGINT and SIGTERM raise
+    :class:`Interrupted` in the command while it runs (a command with a run folder saves what
+    it has first); the previous handlers are put back on return."""
+    import signal
+
     argv = list(sys.argv[1:] if argv is None else argv)
     want_json = "--json" in argv
+    old: dict[int, Any] = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, _raise_interrupted)
+    except ValueError:  # not the main thread: leave the handlers alone
+        old = {}
+    try:
+        return _main(argv, want_json)
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+def _main(argv: list[str], want_json: bool) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        if getattr(args, "load_kg", None) is not None and not (0.0 <= args.load_kg <= 1000.0):
-            raise UsageError(f"--load-kg: must be in [0, 1000] kg (got {args.load_kg:g})")
+        args._argv = list(argv)  # the run record's command line (and `tune --resume`)
+        _check_rig_name(args)
+        check_output_paths(args)
         _check_pair_options(args)
+        _check_bus_free(args)
         return int(args.func(args))
     except (UsageError, RigFileError, ParamRefused, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         if want_json:
-            sys.stdout.write(json.dumps({"error": msg, "exit_status": 2}) + "\n")
+            sys.stdout.write(json.dumps({"error": msg, "exit_status": EXIT_USAGE}) + "\n")
         sys.stderr.write(f"feedrig: {msg}\n")
-        return 2
+        return EXIT_USAGE
     except (RunFailed, DriveError, LinkError, TraceError, FeedrigError) as e:
         payload = dict(getattr(e, "payload", {}) or {})
-        payload.update({"error": str(e), "exit_status": 1})
+        payload.update({"error": str(e), "exit_status": EXIT_FAILED})
         if want_json:
             sys.stdout.write(json.dumps(_finite(payload), default=_json_default) + "\n")
         sys.stderr.write(f"feedrig: {e}\n")
-        return 1
-    except KeyboardInterrupt:
-        sys.stderr.write("feedrig: interrupted\n")
-        return 130
+        return EXIT_FAILED
+    except KeyboardInterrupt as e:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C does not cut the report short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signum = int(getattr(e, "signum", signal.SIGINT))
+        status = 128 + signum
+        payload = dict(getattr(e, "payload", {}) or {})
+        where = f"; run folder {payload['run_dir']}" if payload.get("run_dir") else ""
+        payload.update({"error": f"interrupted by {signal_name(signum)}", "exit_status": status})
+        if want_json:
+            sys.stdout.write(json.dumps(_finite(payload), default=_json_default) + "\n")
+            sys.stdout.flush()
+        sys.stderr.write(f"feedrig: interrupted by {signal_name(signum)}{where}\n")
+        return status
 
 
 if __name__ == "__main__":

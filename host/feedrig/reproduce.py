@@ -52,6 +52,7 @@ from feedrig.optim.space import PAPER_TABLE3, GainSpace, Gains
 from feedrig.rig import SineTest, StepTest, Trace, open_rig
 
 __all__ = [
+    "ReproduceInterrupted",
     "PAPER",
     "GAIN_SETS",
     "GAIN_LABELS",
@@ -481,6 +482,15 @@ def _evaluator_kwargs(cfg: ReproduceConfig) -> dict[str, Any]:
             "duration_s": cfg.step_duration_s, "seed": cfg.seed}
 
 
+def _pool_worker_init(kw: dict[str, Any]) -> None:
+    """A pool worker: Ctrl-C (sent to the whole process group) is the calling process's to
+    handle (it saves the report so far and ends the pool); then its evaluator."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _worker_init(kw)
+
+
 def _worker_init(kw: dict[str, Any]) -> None:
     global _EVAL
     from feedrig.tuning import RigEvaluator
@@ -522,7 +532,8 @@ def check_optimisers(cfg: ReproduceConfig) -> None:
                        **budget_limits(cfg.budget))
 
 
-def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
+def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], None] | None = None,
+                     runs: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """Study 4: every algorithm over ``cfg.seeds`` seeds at ``cfg.budget``
     evaluations on the tuner's RigEvaluator (one evaluator per worker
     process; each run is a pure function of its algorithm and seed, so the
@@ -536,7 +547,7 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
     seeds = [cfg.seed + i for i in range(cfg.seeds)]
     tasks = [(a, s, _population(cfg, a), cfg.budget) for a in cfg.algorithms for s in seeds]
     kw = _evaluator_kwargs(cfg)
-    runs: list[dict[str, Any]] = []
+    runs = [] if runs is None else runs  # the caller's list: it keeps the runs an interrupt cuts short
     t0 = time.perf_counter()
     if cfg.workers <= 1:
         _worker_init(dict(kw))
@@ -558,13 +569,22 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
                           duration_s=kw["duration_s"], seed=kw["seed"]) as ev:
             table3 = {g: ev.score(PAPER_TABLE3[g]).fitness for g in GAIN_SETS}
             info = ev.describe()
-        with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=get_context("spawn"),
-                                 initializer=_worker_init, initargs=(dict(kw),)) as pool:
+        pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=get_context("spawn"),
+                                   initializer=_pool_worker_init, initargs=(dict(kw),))
+        try:
             futs = [pool.submit(_one_run, tk) for tk in tasks]
             for i, (tk, f) in enumerate(zip(tasks, futs)):
                 runs.append(f.result())
                 if progress:
                     progress(i + 1, len(tasks), f"{tk[0]} seed {tk[1]}")
+        except BaseException:
+            # interrupted (or a run failed): the runs in flight are dropped, the workers ended now
+            # (shutdown would wait for every task)
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     wall = time.perf_counter() - t0
     info["workers"] = cfg.workers
     best = {a: [r["best_fitness"] for r in runs if r["algorithm"] == a] for a in cfg.algorithms}
@@ -1032,14 +1052,69 @@ def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | No
               progress: Callable[[int, int, str], None] | None = None,
               log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the studies, write the report folder ``out``, return the results."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "traces").mkdir(exist_ok=True)
+    studies: dict[str, Any] = {}
+    opt_runs: list[dict[str, Any]] = []
+    cfg_d = asdict(cfg)
+    cfg_d["budget"] = cfg.budget
+    _write_json(out / "run.json", dict(record or {}) | {"config": cfg_d, "state": "running"})
+    try:
+        return _reproduce(cfg, out, studies, opt_runs, record=record, progress=progress, log=log)
+    except KeyboardInterrupt as e:
+        import signal
+
+        old = {sg: signal.signal(sg, signal.SIG_IGN) for sg in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            payload = _save_interrupted(out, cfg_d, record, studies, opt_runs, e)
+        finally:
+            for sg, h in old.items():
+                signal.signal(sg, h)
+        raise ReproduceInterrupted(int(getattr(e, "signum", signal.SIGINT)), payload) from None
+
+
+class ReproduceInterrupted(KeyboardInterrupt):
+    """``reproduce`` stopped by SIGINT/SIGTERM after saving the report folder so far:
+    ``payload`` (what the folder holds), ``signum``."""
+
+    def __init__(self, signum: int, payload: dict[str, Any]) -> None:
+        super().__init__("interrupted")
+        self.signum = signum
+        self.payload = payload
+
+
+def _save_interrupted(out: Path, cfg_d: dict[str, Any], record: Mapping[str, Any] | None, studies: dict[str, Any],
+                      opt_runs: list[dict[str, Any]], e: BaseException) -> dict[str, Any]:
+    """An interrupted reproduce: run.json (state interrupted, signal, reason, the studies
+    finished), results.json with the finished studies, optimiser_runs.json with every optimiser
+    run that finished (study 4 interrupted or not)."""
+    import signal
+    from datetime import timezone
+
+    signum = int(getattr(e, "signum", signal.SIGINT))
+    name = signal.Signals(signum).name
+    done = [k for k in ("step", "sine", "payload", "optimisers", "current_limit") if k in studies]
+    intr = {"signal": name, "exit_status": 128 + signum, "reason": f"interrupted by {name}",
+            "at_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "studies_finished": done,
+            "optimiser_runs_finished": len(opt_runs), "run_dir": str(out)}
+    _write_json(out / "run.json", dict(record or {}) | {"config": cfg_d, "state": "interrupted", "interrupted": intr})
+    slim = {k: ({kk: vv for kk, vv in v.items() if kk != "runs"} if k == "optimisers" else v)
+            for k, v in studies.items()}
+    _write_json(out / "optimiser_runs.json", opt_runs)
+    res = {"kind": "reproduce", "state": "interrupted", "interrupted": intr, "config": cfg_d, "studies": slim,
+           "out": str(out), "run_dir": str(out), "files": ["run.json", "results.json", "optimiser_runs.json"]}
+    _write_json(out / "results.json", res)
+    return res
+
+
+def _reproduce(cfg: ReproduceConfig, out: Path, studies: dict[str, Any], opt_runs: list[dict[str, Any]], *,
+               record: Mapping[str, Any] | None, progress: Callable[[int, int, str], None] | None,
+               log: Callable[[str], None] | None) -> dict[str, Any]:
     def say(msg: str) -> None:
         if log:
             log(msg)
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "traces").mkdir(exist_ok=True)
     t_all = time.perf_counter()
-    studies: dict[str, Any] = {}
     timing: dict[str, float] = {}
     figures: dict[str, str] = {}
 
@@ -1075,7 +1150,7 @@ def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | No
     t0 = time.perf_counter()
     say(f"study 4: {len(cfg.algorithms)} optimisers x {cfg.seeds} seeds x {cfg.budget} evaluations, "
         f"{cfg.workers} worker(s)")
-    studies["optimisers"] = study_optimisers(cfg, progress)
+    studies["optimisers"] = study_optimisers(cfg, progress, opt_runs)
     plot_convergence(studies["optimisers"], out / "fig15_convergence.png")
     figures["optimisers"] = "fig15_convergence.png"
     timing["optimisers"] = time.perf_counter() - t0
@@ -1112,7 +1187,7 @@ def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | No
     slim["studies"] = dict(studies)
     slim["studies"]["optimisers"] = {k: v for k, v in studies["optimisers"].items() if k != "runs"}
     slim["studies"]["optimisers"]["runs_file"] = "optimiser_runs.json"
-    _write_json(out / "run.json", dict(record or {}) | {"config": cfg_d})
+    _write_json(out / "run.json", dict(record or {}) | {"config": cfg_d, "state": "complete"})
     (out / "report.md").write_text(render_report(res))
     _write_json(out / "results.json", slim)
     return slim

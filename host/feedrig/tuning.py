@@ -370,7 +370,17 @@ class _RigSet:
 # the GIL (concurrent.futures' pool does, up to the 5 ms switch interval).
 
 
+def _exit_on_term(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
 def _worker_main(conn: Any, spec: _RigSpec, cpu: int | None = None) -> None:
+    import signal
+
+    # a Ctrl-C reaches the whole process group: the calling process decides (it saves the run
+    # and ends this worker); SIGTERM (how it ends a worker) unwinds, so the rigs close
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_on_term)
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         try:
             os.sched_setaffinity(0, {cpu})
@@ -393,9 +403,11 @@ def _worker_main(conn: Any, spec: _RigSpec, cpu: int | None = None) -> None:
                 before, t0 = rs.runs, time.perf_counter()
                 res = [rs.evaluate(g) for g in gains]
                 conn.send(("ok", res, rs.runs - before, time.perf_counter() - t0))
+            except SystemExit:  # SIGTERM: ended by the calling process
+                raise
             except BaseException as e:
                 conn.send(("error", _picklable(e)))
-    except (EOFError, KeyboardInterrupt, BrokenPipeError):
+    except (EOFError, KeyboardInterrupt, BrokenPipeError, SystemExit):
         pass
     finally:
         rs.close()
@@ -454,12 +466,14 @@ class _Worker:
         self.busy_s += float(msg[3])
         return chunk, msg[1], int(msg[2])
 
-    def close(self) -> None:
+    def close(self, wait_s: float = 10.0) -> None:
+        """Ask the worker to end; after ``wait_s`` (0: at once, e.g. on an interrupt, when it
+        may be in the middle of a chunk) SIGTERM, which closes its rigs."""
         try:
             self.conn.send(None)
         except (OSError, BrokenPipeError):
             pass
-        self.proc.join(timeout=10.0)
+        self.proc.join(timeout=wait_s)
         if self.proc.is_alive():
             self.proc.terminate()
             self.proc.join(timeout=5.0)
@@ -587,13 +601,16 @@ class RigEvaluator:
         self.local_busy_s = 0.0
         self._local: _RigSet | None = None
         self._workers: list[_Worker] = []
+        #: the batch being evaluated and its results so far, by position (partial_results())
+        self._batch: tuple[list[Gains], dict[int, EvalResult]] | None = None
 
     # -- lifetime ---------------------------------------------------------------------
     def __enter__(self) -> RigEvaluator:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, et: type[BaseException] | None, *exc: object) -> None:
+        # interrupted: the workers are ended at once (their chunks in flight are dropped)
+        self.close(wait_s=0.0 if et is not None and issubclass(et, KeyboardInterrupt) else 10.0)
 
     def start(self) -> None:
         """Open this process's rigs now and, with ``workers > 1``, start the
@@ -618,9 +635,11 @@ class RigEvaluator:
         for w in self._workers:
             w.poll_ready(block=True)
 
-    def close(self) -> None:
+    def close(self, wait_s: float = 10.0) -> None:
+        """End the worker processes (``wait_s`` each for a clean end, then SIGTERM) and close
+        this process's rigs."""
         for w in self._workers:
-            w.close()
+            w.close(wait_s)
         self._workers = []
         if self._local is not None:
             self._local.close()
@@ -649,6 +668,7 @@ class RigEvaluator:
             self.evaluations += len(todo)
             for g, r in zip(todo, results):
                 self.cache.put(g, r)
+            self._signal_hook()
         fresh = dict(zip(todo, results)) if todo else {}
         out: list[EvalResult] = []
         for g in gains:
@@ -660,10 +680,40 @@ class RigEvaluator:
     def score(self, gains: Gains) -> EvalResult:
         return self.evaluate([gains])[0]
 
-    def _eval_local(self, gains: list[Gains]) -> list[EvalResult]:
+    def _signal_hook(self) -> None:
+        """Tests of interrupts: with ``FEEDRIG_SIGNAL_AFTER_EVALUATIONS=N`` (or ``N:SIGTERM``) in
+        the environment, the calling process (never a worker) sends itself SIGINT (SIGTERM) once,
+        when a batch ends with N or more gain sets evaluated: a real signal, at a point that does
+        not depend on timing. Unset, nothing happens."""
+        spec = os.environ.get("FEEDRIG_SIGNAL_AFTER_EVALUATIONS")
+        if not spec or getattr(self, "_hook_fired", False):
+            return
+        import multiprocessing
+        import signal
+
+        if multiprocessing.parent_process() is not None:
+            return
+        n, _, name = spec.partition(":")
+        if self.evaluations >= int(n):
+            self._hook_fired = True
+            os.kill(os.getpid(), getattr(signal, name or "SIGINT"))
+
+    def partial_results(self) -> list[tuple[Gains, EvalResult]]:
+        """The gain sets of the batch in progress (or the last one) that have a result, in batch
+        order: what an interrupt would otherwise lose of a batch that did not finish."""
+        if self._batch is None:
+            return []
+        todo, done = self._batch
+        return [(todo[i], done[i]) for i in sorted(done)]
+
+    def _eval_local(self, gains: list[Gains], at: int = 0) -> list[EvalResult]:
         assert self._local is not None
         before, t0 = self._local.runs, time.perf_counter()
-        res = [self._local.evaluate(g) for g in gains]
+        res = []
+        for i, g in enumerate(gains):
+            res.append(self._local.evaluate(g))
+            if self._batch is not None:
+                self._batch[1][at + i] = res[-1]
         self.rig_runs += self._local.runs - before
         self.chunks_local += 1
         self.local_busy_s += time.perf_counter() - t0
@@ -676,6 +726,7 @@ class RigEvaluator:
 
     def _run_batch(self, todo: list[Gains]) -> list[EvalResult]:
         self.start()
+        self._batch = (todo, {})
         ready = [w for w in self._workers if w.poll_ready(block=False)]
         if not ready:
             # serial, or the workers are still starting: this process does it all
@@ -705,13 +756,15 @@ class RigEvaluator:
                 r = w.result(block)
                 if r is not None:
                     parts[r[0]] = r[1]
+                    if self._batch is not None:
+                        self._batch[1].update((r[0] + j, x) for j, x in enumerate(r[1]))
                     self.rig_runs += r[2]
                     self.chunks_pool += 1
 
         feed()
         while front < back:
             back -= 1
-            parts[back] = self._eval_local(todo[back:back + 1])
+            parts[back] = self._eval_local(todo[back:back + 1], back)
             collect(False)
             feed()
         t_wait = time.perf_counter()

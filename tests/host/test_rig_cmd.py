@@ -60,6 +60,12 @@ def test_rig_up_status_attach_crash_down(tmp_path: Path) -> None:
         # a second `up` on the same prefix is refused (exit 2)
         rc, _, err = feedrig_cli(env, "rig", "up", "--rig", "paper-rigid", *common)
         assert rc == 2 and "already up" in err
+        assert "--attach" in err and f"feedrig rig down --link lcm --prefix {prefix}" in err
+        # one drive per bus address: a one-shot command that would start a pair of its own on
+        # that prefix is refused up front (exit 2), with the same ways out
+        rc, _, err = feedrig_cli(env, "step", *common, "--rig", "paper-rigid", "--gains", "non_optimized")
+        assert rc == 2 and f"already up on prefix {prefix}" in err and "--attach" in err, err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
         # attach and run: the same trace as the linked rig
         test = StepTest(amplitude_m=0.1, duration_s=0.02)
@@ -93,13 +99,16 @@ def test_rig_up_status_attach_crash_down(tmp_path: Path) -> None:
     for pid in [*pids.values(), state["supervisor"]["pid"]]:
         assert not pid_alive(pid)  # gone, and not a zombie either
     assert not state_file.exists()
-    rc, _, err = feedrig_cli(env, "rig", "status", *common)
-    assert rc == 1 and "no rig is up" in err
+    # nothing up is a state, not a failure: exit 0 as `rig down` (README "Exit status")
+    rc, text, err = feedrig_cli(env, "rig", "status", *common)
+    assert rc == 0 and "no rig is up" in text, err
 
 
 def test_rig_needs_lcm_link(tmp_path: Path) -> None:
     env = {**os.environ, "FEEDRIG_RUN_DIR": str(tmp_path)}
     rc, _, err = feedrig_cli(env, "rig", "up")
-    assert rc == 2 and "only --link lcm" in err
+    assert rc == 2 and "no --link given" in err and "--link linked" not in err, err
+    rc, _, err = feedrig_cli(env, "rig", "up", "--link", "linked")
+    assert rc == 2 and "got --link linked" in err, err
     rc, _, err = feedrig_cli(env, "rig", "down", "--link", "lcm")
     assert rc == 0

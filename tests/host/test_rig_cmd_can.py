@@ -93,6 +93,12 @@ def test_rig_up_status_attach_down_can(tmp_path: Path) -> None:
 
         rc, _, err = feedrig_cli(env, "rig", "up", "--rig", "paper-rigid", *common)
         assert rc == 2 and "already up on vcan0" in err
+        assert "--attach" in err and "feedrig rig down --link can --can-if vcan0" in err
+        # one drive per bus address: a one-shot command that would start its own pair on vcan0
+        # (a second drive node 1) is refused up front, before any process starts
+        rc, _, err = feedrig_cli(env, "step", "--link", "can", "--rig", "paper-rigid", "--gains", "non_optimized")
+        assert rc == 2 and "already up on vcan0" in err and "--attach" in err, err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
         test = StepTest(amplitude_m=0.1, duration_s=0.02)
         with open_rig("paper-rigid", link="can", attach=True, can_if="vcan0") as rig:
@@ -113,8 +119,8 @@ def test_rig_up_status_attach_down_can(tmp_path: Path) -> None:
     sup = state["supervisor"]["pid"]
     assert not pid_alive(sup)
     assert not (tmp_path / "can-rig-vcan0.json").exists()
-    rc, _, _ = feedrig_cli(env, "rig", "status", *common)
-    assert rc == 1
+    rc, text, _ = feedrig_cli(env, "rig", "status", *common)
+    assert rc == 0 and "no rig is up" in text  # nothing up: exit 0, as `rig down`
     assert can_available("vcan0")
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from feedrig.cli import RunFailed, UsageError, add_common, emit
-from feedrig.commands._common import run_record
+from feedrig.cli import Interrupted, RunFailed, UsageError, add_common, emit
+from feedrig.commands._common import interrupt_info, run_record, signals_ignored
 from feedrig.commands.tune import (
     _float,
     _int,
@@ -26,11 +27,11 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("compare", help="compare tuning algorithms over several seeds at one evaluation budget")
-    p.add_argument("--runs", type=_int("--runs", 1), default=10, metavar="N",
+    p.add_argument("--runs", type=_int("--runs", 1, 10_000), default=10, metavar="N",
                    help="seeds per algorithm: --seed, --seed + 1, ... (default 10)")
     p.add_argument("--algorithms", default="aga,ga,cmaes,de", metavar="A,B,...",
                    help="algorithms to compare, the first is the reference of the tests (default aga,ga,cmaes,de)")
-    p.add_argument("--budget", type=_int("--budget", 1), default=None, metavar="EVALS",
+    p.add_argument("--budget", type=_int("--budget", 1, 10**9), default=None, metavar="EVALS",
                    help="evaluations per run for every algorithm (default population x (generations + 1))")
     p.add_argument("--reach", type=_float("--reach"), default=None, metavar="F",
                    help="count the runs whose best fitness reaches F (default: the fitness of the paper's "
@@ -81,22 +82,27 @@ def run(args: argparse.Namespace) -> int:
     curves: dict[str, list[list[tuple[int, float]]]] = {a: [] for a in algs}
     t0 = time.perf_counter()
     with evaluator_from_args(args) as ev:
-        ev.start()
-        reach = args.reach
-        if reach is None:
-            reach = ev.score(PAPER_TABLE3["aga_rigid_flexible"]).fitness
-        with progress_bar(show_progress(args), len(algs) * len(seeds), "compare") as bar:
-            for a in algs:
-                for s in seeds:
-                    res = tune(ev, a, seed=s, space=args.space, population=args.population, **limits)
-                    per_run.append({"algorithm": a, "seed": s, "best_fitness": res.best_fitness,
-                                    "evaluations": res.evaluations, "generations": len(res.history),
-                                    "stop_reason": res.stop_reason,
-                                    "best_gains": res.best_gains.as_dict() if res.best_gains else None})
-                    curves[a].append([(h.evaluations, h.best_fitness) for h in res.history])
-                    if bar.bar is not None:
-                        bar.bar.update(1)
-                        bar.bar.set_postfix_str(f"{a} seed {s} best {res.best_fitness:.4g}", refresh=False)
+        try:  # an interrupt saves the runs so far (_save_interrupted)
+            ev.start()
+            reach = args.reach
+            if reach is None:
+                reach = ev.score(PAPER_TABLE3["aga_rigid_flexible"]).fitness
+            with progress_bar(show_progress(args), len(algs) * len(seeds), "compare") as bar:
+                for a in algs:
+                    for s in seeds:
+                        res = tune(ev, a, seed=s, space=args.space, population=args.population, **limits)
+                        per_run.append({"algorithm": a, "seed": s, "best_fitness": res.best_fitness,
+                                        "evaluations": res.evaluations, "generations": len(res.history),
+                                        "stop_reason": res.stop_reason,
+                                        "best_gains": res.best_gains.as_dict() if res.best_gains else None})
+                        curves[a].append([(h.evaluations, h.best_fitness) for h in res.history])
+                        if bar.bar is not None:
+                            bar.bar.update(1)
+                            bar.bar.set_postfix_str(f"{a} seed {s} best {res.best_fitness:.4g}", refresh=False)
+        except KeyboardInterrupt as e:
+            with signals_ignored():
+                payload = _save_interrupted(out, args, e, algs, seeds, budget, per_run)
+            raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
         info = ev.describe()
         rig_runs = ev.rig_runs
     wall = time.perf_counter() - t0
@@ -145,3 +151,55 @@ def run(args: argparse.Namespace) -> int:
         raise RunFailed("no feasible gain set in any run", result)
     emit(args, result, "\n".join(lines))
     return 0
+
+
+def _save_interrupted(out: Path, args: argparse.Namespace, e: BaseException, algs: list[str],
+                      seeds: list[int], budget: int, per_run: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run folder of an interrupted compare: run.json (state interrupted, signal, reason),
+    compare_runs.csv / compare_runs.json with every run that finished and the run in progress
+    (``"interrupted": true``, its evaluations so far and best so far), result.json."""
+    from feedrig.tuning_outputs import write_json
+
+    runs = list(per_run)
+    part = getattr(e, "result", None)
+    if part is not None:
+        done = {(r["algorithm"], r["seed"]) for r in runs}
+        todo = [(a, s) for a in algs for s in seeds if (a, s) not in done]
+        a, s = todo[0] if todo else ("?", -1)
+        runs.append({"algorithm": a, "seed": s, "best_fitness": part.best_fitness, "evaluations": part.evaluations,
+                     "generations": len(part.history), "stop_reason": "interrupted",
+                     "best_gains": part.best_gains.as_dict() if part.best_gains else None, "interrupted": True})
+    out.mkdir(parents=True, exist_ok=True)
+    intr = interrupt_info(e, out, finished_runs=len(per_run), planned_runs=len(algs) * len(seeds))
+    rec = run_record(args, {"kind": "compare", "state": "interrupted", "interrupted": intr, "budget": budget,
+                            "seeds": seeds})
+    for k in ("space", "travel_window", "payloads"):
+        rec["arguments"].pop(k, None)
+    write_json(out / "run.json", rec)
+    _write_runs(out, runs)
+    best = max((r for r in runs if r["best_gains"]), key=lambda r: r["best_fitness"], default=None)
+    result = {"state": "interrupted", "interrupted": intr, "algorithms": algs, "seeds": seeds, "budget": budget,
+              "runs": runs, "best_so_far": best, "run_dir": str(out),
+              "files": ["run.json", "compare_runs.csv", "compare_runs.json", "result.json"]}
+    write_json(out / "result.json", result)
+    if not args.json:
+        sys.stdout.write(f"compare interrupted ({intr['reason']}) after {len(per_run)} of {len(algs) * len(seeds)} "
+                         f"runs\nrun folder: {out}\n")
+        sys.stdout.flush()
+    return result
+
+
+def _write_runs(out: Path, per_run: list[dict[str, Any]]) -> None:
+    from feedrig.tuning_outputs import write_json
+
+    with open(out / "compare_runs.csv", "w", newline="") as f:
+        cols = ["algorithm", "seed", "best_fitness", "evaluations", "generations", "stop_reason",
+                "ki", "ti_s", "kv", "tv_s", "kp"]
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for r in per_run:
+            row = {k: r[k] for k in cols[:6]}
+            row["best_fitness"] = repr(float(r["best_fitness"]))
+            row.update(r["best_gains"] or {})
+            w.writerow(row)
+    write_json(out / "compare_runs.json", per_run)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from feedrig.cli import add_common, emit
+from feedrig.cli import add_common, emit, float_option, int_option
 
 #: the paper's reported settling time [s] and overshoot [%] on its ADAMS model (Fig. 16)
 PAPER_FIG16 = {
@@ -29,10 +29,10 @@ PAPER_FIG16 = {
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("demo", help="the main job: the paper's gain sets, then an AGA tune, on the split LCM rig")
-    p.add_argument("--amplitude", type=float, default=0.1, metavar="M", help="step height [m] (default 0.1)")
-    p.add_argument("--duration", type=float, default=0.1, metavar="S", help="recorded length [s] (default 0.1)")
-    p.add_argument("--population", type=int, default=20, help="AGA population (default 20)")
-    p.add_argument("--generations", type=int, default=10, help="AGA generations (default 10)")
+    p.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
+    p.add_argument("--duration", type=float_option("--duration", 0.0, 100.0, lo_open=True, unit="s"), default=0.1, metavar="S", help="recorded length [s] (default 0.1)")
+    p.add_argument("--population", type=int_option("--population", 4, 100_000), default=20, help="AGA population (default 20)")
+    p.add_argument("--generations", type=int_option("--generations", 0, 1_000_000), default=10, help="AGA generations (default 10)")
     p.add_argument("--no-tune", action="store_true", help="only the Table 3 steps")
     add_common(p)
     p.set_defaults(func=run, link="lcm", out="runs/demo", attach_ok=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from feedrig.cli import UsageError, emit, parse_float_list
+from feedrig.cli import UsageError, emit, float_option, int_option, parse_float_list
 
 POINTS = ("motor", "encoder", "mirror", "payload", "guide")
 
@@ -22,12 +22,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                     "measured (--frf FILE.csv with columns frequency_hz,magnitude_m_per_n) or simulated from a "
                     "rig's mechanics (--rig, --band-hz). c uses the dimensionally correct 4 pi f_r xi M; the "
                     "paper prints 4 M pi^2 f_r^2 xi, which is N/m.")
-    p.add_argument("--mass-kg", type=float, required=True, metavar="KG", help="mass carried by the joint [kg], > 0")
+    p.add_argument("--mass-kg", type=float_option("--mass-kg", 0.0, 1.0e6, lo_open=True, unit="kg"), required=True, metavar="KG", help="mass carried by the joint [kg], > 0")
     p.add_argument("--frf", metavar="FILE.csv", help="measured receptance: CSV with frequency_hz,magnitude_m_per_n")
     p.add_argument("--rig", default=None, help="simulate the receptance of this rig (name or file) instead")
-    p.add_argument("--load-kg", type=float, default=None, metavar="KG", help="payload for --rig [kg]")
+    p.add_argument("--load-kg", type=float_option("--load-kg", 0.0, 1000.0, unit="kg"), default=None, metavar="KG", help="payload for --rig [kg]")
     p.add_argument("--band-hz", default=None, metavar="F1,F2", help="--rig: frequency band around the resonance [Hz]")
-    p.add_argument("--points", type=int, default=2001, help="--rig: samples over the band (default 2001)")
+    p.add_argument("--points", type=int_option("--points", 3, 1_000_000), default=2001, help="--rig: samples over the band (default 2001)")
     p.add_argument("--at", default="mirror", choices=POINTS, help="--rig: displacement point (default mirror)")
     p.add_argument("--relative-to", default="motor", choices=(*POINTS, "none"),
                    help="--rig: displacement relative to this point (default motor: takes out the free axis' "

@@ -10,37 +10,17 @@ import time
 from pathlib import Path
 from typing import Any
 
-from feedrig.cli import RunFailed, UsageError, add_common, emit
+from feedrig.cli import RunFailed, UsageError, add_common, emit, float_option, int_option
 
 __all__ = ["add_parser", "run"]
 
 
-def _int(name: str, lo: int) -> Any:
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise UsageError(f"{name}: expected an integer (got {s!r})") from None
-        if v < lo:
-            raise UsageError(f"{name}: must be >= {lo} (got {v})")
-        return v
-
-    return conv
+def _int(name: str, lo: int, hi: int | None = None) -> Any:
+    return int_option(name, lo, hi)
 
 
 def _float(name: str) -> Any:
-    def conv(s: str) -> float:
-        import math
-
-        try:
-            v = float(s)
-        except ValueError:
-            raise UsageError(f"{name}: expected a number (got {s!r})") from None
-        if not math.isfinite(v):
-            raise UsageError(f"{name}: must be finite (got {s!r})")
-        return v
-
-    return conv
+    return float_option(name)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -58,12 +38,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--quick", action="store_true",
                    help=f"tiny optimiser study ({q.seeds} seeds, population {q.population}, {q.generations} "
                         f"generations) and {len(q.current_limits_a)} current limits: for tests and a first look")
-    p.add_argument("--seeds", type=_int("--seeds", 2), default=None, metavar="N",
+    p.add_argument("--seeds", type=_int("--seeds", 2, 10_000), default=None, metavar="N",
                    help=f"optimiser runs per algorithm (default {d.seeds}; the paper: 100)")
-    p.add_argument("--population", type=_int("--population", 4), default=None, metavar="N",
+    p.add_argument("--population", type=_int("--population", 4, 100_000), default=None, metavar="N",
                    help=f"population of the GA, both AGAs and DE (default {d.population}); CMA-ES keeps its "
                         f"default {DEFAULT_POPULATION['cmaes']}")
-    p.add_argument("--generations", type=_int("--generations", 1), default=None, metavar="G",
+    p.add_argument("--generations", type=_int("--generations", 1, 1_000_000), default=None, metavar="G",
                    help=f"sets the budget of every optimiser run: population x (G + 1) evaluations (default "
                         f"{d.generations}: {d.budget} evaluations)")
     p.add_argument("--algorithms", default=None, metavar="A,B,...",
@@ -71,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         f"{','.join(d.algorithms)})")
     p.add_argument("--reach", type=_float("--reach"), default=None, metavar="F",
                    help="count the runs reaching fitness F (default: the median best fitness of all runs)")
-    p.add_argument("--workers", type=_int("--workers", 1), default=None, metavar="N",
+    p.add_argument("--workers", type=_int("--workers", 1, 1024), default=None, metavar="N",
                    help="worker processes for the optimiser runs (default: one per core; --quick and --link can: 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr even on a terminal")
     add_common(p)

@@ -18,8 +18,9 @@ with ``--link lcm --attach [--prefix P]`` (step, sine, demo; the pair's rig and
 payload, found by its state file; --prefix may be left out when only one pair is
 up; exit 2 when none is). `status` reports each process (a crashed one
 with its exit status) and, when they answer, the drive and plant status with the
-LCM counters and percentiles; exit status 1 when something is wrong. `down`
-stops the pair and removes the state file.
+LCM counters and percentiles; exit status 1 when something is wrong (a
+process crashed, the pair does not answer), 0 when all is well or no rig is up.
+`down` stops the pair and removes the state file (exit 0, also with no rig up).
 
 With --link can the pair is drive node 1 and plant node 2 on the SocketCAN
 interface --can-if (default vcan0; one rig per interface, state file
@@ -40,7 +41,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from feedrig.cli import RunFailed, UsageError, add_common, emit
+from feedrig.cli import RunFailed, UsageError, add_common, emit, float_option, int_option
 from feedrig.links import procs
 from feedrig.links.procs import DEFAULT_PREFIX, DEFAULT_URL
 
@@ -72,7 +73,10 @@ def _start_supervisor(argv: list[str], log_dir: Path, state_file: Path,
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("rig", help="start, stop and inspect a split rig (--link lcm or can)",
                        description="Start (up), stop (down) and inspect (status) the firmware and plant "
-                                   "processes of a split rig.")
+                                   "processes of a split rig. Exit status: 0 done (also status and down with "
+                                   "no rig up); 1 status found a process crashed or not answering, or up "
+                                   "could not start the pair; 2 bad usage, or up where a rig is already up "
+                                   "on that prefix / interface (use it with --attach, or rig down first).")
     p.add_argument("action", choices=["up", "down", "status"])
     p.add_argument("--prefix", default=None, metavar="P",
                    help=f"LCM channel prefix (up: default {DEFAULT_PREFIX}; down/status: default every rig that is up)")
@@ -84,21 +88,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--lcm-url", default=None, metavar="URL", help=f"LCM URL of the drive link (default {DEFAULT_URL})")
     p.add_argument("--tick-url", default=None, metavar="URL",
                    help="LCM URL of the plant link, sensors and actuation (default: a random port of the same group)")
-    p.add_argument("--realtime-hz", type=float, default=None, metavar="HZ",
+    p.add_argument("--realtime-hz", type=float_option("--realtime-hz", 0.0, 1.0e6, lo_open=True, unit="Hz"), default=None, metavar="HZ",
                    help="real-time mode: ticks paced at HZ by the monotonic clock (default: lockstep)")
-    p.add_argument("--fw-tick-timeout-ms", type=float, default=None, metavar="MS",
+    p.add_argument("--fw-tick-timeout-ms", type=float_option("--fw-tick-timeout-ms", 0.0, 3.6e6, lo_open=True, unit="ms"), default=None, metavar="MS",
                    help="firmware: a tick of a run without its sample after MS is missing (default 500)")
-    p.add_argument("--plant-tick-timeout-ms", type=float, default=None, metavar="MS",
+    p.add_argument("--plant-tick-timeout-ms", type=float_option("--plant-tick-timeout-ms", 0.0, 3.6e6, lo_open=True, unit="ms"), default=None, metavar="MS",
                    help="plant: a run waits MS for each actuation before aborting (default 2000)")
-    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+    p.add_argument("--rt-priority", type=int_option("--rt-priority", 0, 99), default=0, metavar="N",
                    help="SCHED_FIFO priority of both processes, 1..99 (root or CAP_SYS_NICE; default 0: normal)")
-    p.add_argument("--wait", type=float, default=20.0, metavar="S", help="how long up/down wait [s] (default 20)")
+    p.add_argument("--wait", type=float_option("--wait", 0.0, 3600.0, lo_open=True, unit="s"), default=20.0, metavar="S", help="how long up/down wait [s] (default 20)")
     add_common(p, pair=False)  # --prefix / --can-if above; --attach makes no sense here
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, link=None)  # no default link here: the message says what was typed
 
 
 def run(args: argparse.Namespace) -> int:
-    link = getattr(args, "link", "linked")
+    link = getattr(args, "link", None)
+    if link is None:
+        raise UsageError(f"rig {args.action}: give --link lcm or --link can (no --link given; the commands' default, "
+                         "linked, runs the rig inside each command, not as processes)")
     if link not in ("lcm", "can"):
         raise UsageError(f"rig {args.action}: only --link lcm and --link can run as processes (got --link {link}; "
                          "the linked rig lives inside each command)")
@@ -133,10 +140,9 @@ def _up(args: argparse.Namespace) -> int:
     for name in ("feedrig-fw", "feedrig-plant"):
         procs.program(name)  # LinkError (exit 1) with "run make setup" when not built
     state_file = procs.state_path(prefix)
-    old = procs.read_state(state_file)
-    if old and procs.pid_alive(int(old.get("supervisor", {}).get("pid", 0) or 0)):
-        raise UsageError(f"rig up: a rig is already up on prefix {prefix!r} (supervisor pid "
-                         f"{old['supervisor']['pid']}); `feedrig rig down --link lcm --prefix {prefix}` first")
+    why = procs.bus_conflict("lcm", prefix, starting="`feedrig rig up`")
+    if why:
+        raise UsageError(why)
     state_file.unlink(missing_ok=True)
     log_dir = state_file.with_suffix(".logs")
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -261,7 +267,7 @@ def _stop_supervisor(state: dict[str, Any] | None, wait_s: float) -> None:
 def _down(args: argparse.Namespace) -> int:
     sel = _selected(args)
     if not sel:
-        emit(args, {"action": "down", "rigs": []}, "no rig is up" + _where(args))
+        emit(args, {"action": "down", "link": getattr(args, "link", "lcm"), "rigs": []}, "no rig is up" + _where(args))
         return 0
     rigs = []
     for path, state in sel:
@@ -288,9 +294,10 @@ def _status(args: argparse.Namespace) -> int:
     from feedrig.rig import LinkError
 
     sel = _selected(args)
-    if not sel:
-        raise RunFailed("no rig is up" + (f" on prefix {args.prefix}" if args.prefix else "")
-                        + " (`feedrig rig up --link lcm`)", {"action": "status", "rigs": []})
+    if not sel:  # nothing up is a state, not a failure: exit 0, as `rig down` with nothing up
+        emit(args, {"action": "status", "link": "lcm", "up": 0, "rigs": [], "ok": True, "problems": []},
+             "no rig is up" + _where(args) + " (start one with `feedrig rig up --link lcm`)")
+        return 0
     rigs: list[dict[str, Any]] = []
     problems: list[str] = []
     lines: list[str] = []
@@ -332,7 +339,7 @@ def _status(args: argparse.Namespace) -> int:
                              f"{pl['jitter_p99_us']:.1f}/{pl['jitter_max_us']:.1f} us, actuation timeouts "
                              f"{pl['actuation_timeouts']}")
         rigs.append(r)
-    out = {"action": "status", "rigs": rigs, "ok": not problems, "problems": problems}
+    out = {"action": "status", "link": "lcm", "up": len(rigs), "rigs": rigs, "ok": not problems, "problems": problems}
     if problems:
         if not getattr(args, "json", False):  # with --json the error's JSON object is the one output
             emit(args, out, "\n".join(lines))
@@ -384,10 +391,9 @@ def _up_can(args: argparse.Namespace) -> int:
     for name in ("feedrig-fw", "feedrig-plant"):
         can_link.program(name)  # LinkError (exit 1) with "run make setup" when not built
     state_file = procs.state_path(can_if, "can")
-    old = procs.read_state(state_file)
-    if old and procs.pid_alive(int(old.get("supervisor", {}).get("pid", 0) or 0)):
-        raise UsageError(f"rig up: a rig is already up on {can_if} (supervisor pid {old['supervisor']['pid']}); "
-                         f"`feedrig rig down --link can --can-if {can_if}` first")
+    why = procs.bus_conflict("can", can_if, starting="`feedrig rig up`")
+    if why:
+        raise UsageError(why)
     state_file.unlink(missing_ok=True)
     log_dir = state_file.with_suffix(".logs")
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -438,9 +444,10 @@ def _status_can(args: argparse.Namespace) -> int:
     from feedrig.rig import LinkError
 
     sel = _selected(args)
-    if not sel:
-        raise RunFailed("no rig is up" + _where(args) + " (`feedrig rig up --link can`)",
-                        {"action": "status", "rigs": []})
+    if not sel:  # nothing up: exit 0, as `rig down` with nothing up
+        emit(args, {"action": "status", "link": "can", "up": 0, "rigs": [], "ok": True, "problems": []},
+             "no rig is up" + _where(args) + " (start one with `feedrig rig up --link can`)")
+        return 0
     rigs: list[dict[str, Any]] = []
     problems: list[str] = []
     lines: list[str] = []
@@ -488,7 +495,8 @@ def _status_can(args: argparse.Namespace) -> int:
                 lines.append("  plant: " + ", ".join(f"{k} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
                                                      for k, v in d["plant"].items()))
         rigs.append(r)
-    out = {"action": "status", "link": "can", "rigs": rigs, "ok": not problems, "problems": problems}
+    out = {"action": "status", "link": "can", "up": len(rigs), "rigs": rigs, "ok": not problems,
+           "problems": problems}
     if problems:
         if not getattr(args, "json", False):
             emit(args, out, "\n".join(lines))

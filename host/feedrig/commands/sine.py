@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from feedrig.cli import RunFailed, add_common, emit, parse_gains, rig_from_args
+from feedrig.cli import RunFailed, add_common, emit, float_option, parse_gains, rig_from_args
 from feedrig.commands._common import table, write_run_files
 
 
@@ -12,9 +12,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("sine", help="run a sine-tracking test and print its metrics")
     p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP",
                    help="the five gains, or a Table 3 name")
-    p.add_argument("--frequency", type=float, default=25.0, metavar="HZ", help="sine frequency [Hz] (default 25, as Fig. 18)")
-    p.add_argument("--amplitude", type=float, default=0.05, metavar="M", help="sine amplitude [m] (default 0.05)")
-    p.add_argument("--duration", type=float, default=0.2, metavar="S", help="recorded length [s] (default 0.2)")
+    p.add_argument("--frequency", type=float_option("--frequency", 0.0, 1.0e4, lo_open=True, unit="Hz"), default=25.0, metavar="HZ", help="sine frequency [Hz] (default 25, as Fig. 18)")
+    p.add_argument("--amplitude", type=float_option("--amplitude", 0.0, 10.0, lo_open=True, unit="m"), default=0.05, metavar="M", help="sine amplitude [m] (default 0.05)")
+    p.add_argument("--duration", type=float_option("--duration", 0.0, 100.0, lo_open=True, unit="s"), default=0.2, metavar="S", help="recorded length [s] (default 0.2)")
     p.add_argument("--trace-out", metavar="FILE.csv", help="write the trace as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="plot the response with the reference")
     add_common(p)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from feedrig.cli import RunFailed, add_common, emit, parse_gains, rig_from_args
+from feedrig.cli import RunFailed, add_common, emit, float_option, parse_gains, rig_from_args
 from feedrig.commands._common import table, write_run_files
 
 
@@ -11,8 +11,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("step", help="run a step test and print its metrics")
     p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP",
                    help="the five gains, or a Table 3 name: non_optimized, ga_control_model, aga_rigid_flexible")
-    p.add_argument("--amplitude", type=float, default=0.1, metavar="M", help="step height [m] (default 0.1)")
-    p.add_argument("--duration", type=float, default=0.1, metavar="S", help="recorded length [s] (default 0.1)")
+    p.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
+    p.add_argument("--duration", type=float_option("--duration", 0.0, 100.0, lo_open=True, unit="s"), default=0.1, metavar="S", help="recorded length [s] (default 0.1)")
     p.add_argument("--trace-out", metavar="FILE.csv", help="write the trace as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="plot the response with the reference")
     add_common(p)

@@ -10,39 +10,22 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from feedrig.cli import RunFailed, UsageError, add_common, emit, parse_float_list
-from feedrig.commands._common import run_record, table
+from feedrig.cli import Interrupted, RunFailed, UsageError, add_common, emit, float_option, int_option, parse_float_list
+from feedrig.commands._common import EvalLog, interrupt_info, run_record, signals_ignored, table
 
 __all__ = ["add_parser", "run", "add_tuning_options", "evaluator_from_args", "space_from_args",
            "check_tuning_args", "progress_bar"]
 
 
-def _int(name: str, lo: int) -> Callable[[str], int]:
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise UsageError(f"{name}: expected an integer (got {s!r})") from None
-        if v < lo:
-            raise UsageError(f"{name}: must be >= {lo} (got {v})")
-        return v
-
-    return conv
+def _int(name: str, lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An integer option in [lo, hi] (cli.int_option: the one place options are checked)."""
+    return int_option(name, lo, hi)
 
 
-def _float(name: str, positive: bool = False, allow_inf: bool = False) -> Callable[[str], float]:
-    def conv(s: str) -> float:
-        if allow_inf and s.strip().lower() in ("off", "inf", "none"):
-            return math.inf
-        try:
-            v = float(s)
-        except ValueError:
-            raise UsageError(f"{name}: expected a number (got {s!r})") from None
-        if not math.isfinite(v) or (positive and v <= 0.0):
-            raise UsageError(f"{name}: must be a finite number{' > 0' if positive else ''} (got {s!r})")
-        return v
-
-    return conv
+def _float(name: str, positive: bool = False, allow_inf: bool = False,
+           hi: float | None = None) -> Callable[[str], float]:
+    """A finite number (> 0 with ``positive``; 'off' for infinity with ``allow_inf``)."""
+    return float_option(name, 0.0 if positive else None, hi, lo_open=positive, off=allow_inf)
 
 
 def add_tuning_options(p: argparse.ArgumentParser) -> None:
@@ -50,23 +33,23 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     from feedrig.tuning import ALGORITHMS
 
     g = p.add_argument_group("search")
-    g.add_argument("--population", type=_int("--population", 4), default=None, metavar="N",
+    g.add_argument("--population", type=_int("--population", 4, 100_000), default=None, metavar="N",
                    help="population (AGA/GA/DE: default 50; CMA-ES lambda: default 8); at least 4")
-    g.add_argument("--generations", type=_int("--generations", 0), default=100, metavar="G",
+    g.add_argument("--generations", type=_int("--generations", 0, 1_000_000), default=100, metavar="G",
                    help="generations (default 100); also sets the evaluation budget, the same for every "
                         "algorithm: population x (G + 1) with the AGA's population (50 unless --population), "
                         "5050 for the defaults; CMA-ES (lambda 8) runs the generations that use that budget")
     g.add_argument("--range", action="append", default=[], metavar="GENE=LOW:HIGH", dest="ranges",
                    help="search range of one gene (ki, ti_s, kv, tv_s, kp); repeatable; defaults: docs/tuning.md")
     t = p.add_argument_group("test and rigs")
-    t.add_argument("--amplitude", type=_float("--amplitude"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
-    t.add_argument("--duration", type=_float("--duration", positive=True), default=0.1, metavar="S",
+    t.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
+    t.add_argument("--duration", type=_float("--duration", positive=True, hi=100.0), default=0.1, metavar="S",
                    help="recorded length [s] (default 0.1)")
     t.add_argument("--loads", default=None, metavar="KG,KG,...",
                    help="score every candidate on each payload [kg] (one rig each) and combine")
     t.add_argument("--combine", default="worst", metavar="worst|mean",
                    help="how payloads combine: worst (min fitness, default) or mean")
-    t.add_argument("--workers", type=_int("--workers", 1), default=None, metavar="N",
+    t.add_argument("--workers", type=_int("--workers", 1, 1024), default=None, metavar="N",
                    help="evaluating processes: this one and N - 1 workers, each with its own rig(s) over the chosen link "
                         "(default: one per core; --link can allows only 1, with a single load)")
     e = p.add_argument_group("safety envelope (pushed to the drive before the trials)")
@@ -187,12 +170,71 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="aga (the paper's printed AGA, default), aga-prose, ga, cmaes, de")
     p.add_argument("--target-fitness", type=_float("--target-fitness"), default=None, metavar="F",
                    help="stop once the best fitness reaches F")
-    p.add_argument("--max-evaluations", type=_int("--max-evaluations", 1), default=None, metavar="N",
+    p.add_argument("--max-evaluations", type=_int("--max-evaluations", 1, 10**9), default=None, metavar="N",
                    help="the evaluation budget: never evaluate more than N gain sets, whatever the algorithm "
                         "(default population x (generations + 1), as feedrig compare)")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the interrupted tune in run folder DIR (its settings from DIR/run.json; only "
+                        "--json, --no-progress and --workers may be given with it): the same result as an "
+                        "uninterrupted run")
     add_tuning_options(p)
     add_common(p)
     p.set_defaults(func=run)
+
+
+#: the options that may come with --resume (they do not change the result)
+RESUME_OPTIONS = ("--resume", "--json", "--no-progress", "--workers")
+
+
+def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The arguments of the interrupted tune in --resume DIR (its run.json), with this call's
+    --json / --no-progress / --workers; UsageError (exit 2) when DIR holds no interrupted tune."""
+    import json
+
+    from feedrig.cli import build_parser
+
+    d = Path(args.resume)
+    given = [t.split("=", 1)[0] for t in getattr(args, "_argv", []) if t.startswith("--")]
+    extra = [t for t in given if t not in RESUME_OPTIONS]
+    if extra:
+        raise UsageError(f"--resume: the settings come from {d / 'run.json'}; only {', '.join(RESUME_OPTIONS[1:])} "
+                         f"may be given with it (got {extra[0]})")
+    try:
+        rec = json.loads((d / "run.json").read_text())
+    except FileNotFoundError:
+        raise UsageError(f"--resume: {d} holds no run.json (not a tune's run folder)") from None
+    except (OSError, ValueError) as e:
+        raise UsageError(f"--resume: {d / 'run.json'}: {e}") from None
+    if rec.get("kind") != "tune" or not isinstance(rec.get("argv"), list):
+        raise UsageError(f"--resume: {d} is not the run folder of a feedrig tune")
+    if rec.get("state") not in ("interrupted", "running"):
+        raise UsageError(f"--resume: the tune in {d} has finished (state {rec.get('state', 'complete')}); "
+                         "nothing to resume")
+    old: list[str] = []
+    it = iter(rec["argv"])
+    for t in it:
+        key = t.split("=", 1)[0]
+        if key in ("--json", "--no-progress"):
+            continue
+        if key in ("--out", "--resume", "--workers"):
+            if "=" not in t:
+                next(it, None)
+            continue
+        old.append(t)
+    new = list(old) + ["--out", str(d)]
+    if args.json:
+        new.append("--json")
+    if args.no_progress:
+        new.append("--no-progress")
+    if args.workers is not None:
+        new += ["--workers", str(args.workers)]
+    try:
+        res = build_parser().parse_args(new)
+    except UsageError as e:
+        raise UsageError(f"--resume: the recorded arguments of {d} no longer parse: {e}") from None
+    res._argv = new
+    res.resumed_from = {"run_dir": str(d), "interrupted": rec.get("interrupted"), "previous_argv": rec["argv"]}
+    return res
 
 
 def _report(gains: Any, score: Any, loads: list[Any]) -> dict[str, Any]:
@@ -204,6 +246,9 @@ def run(args: argparse.Namespace) -> int:
     from feedrig.optim import PAPER_TABLE3
     from feedrig.tuning import ALGORITHMS, DEFAULT_POPULATION, budget_limits, default_budget, make_optimiser, space_dict
     from feedrig.tuning_outputs import default_run_dir
+
+    if args.resume is not None:
+        args = _resume_args(args)
 
     if args.algorithm not in ALGORITHMS:
         raise UsageError(f"--algorithm: must be one of {', '.join(ALGORITHMS)} (got {args.algorithm!r})")
@@ -229,23 +274,41 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise UsageError(f"{e} (budget {budget})") from None
     out = Path(args.out) if args.out else default_run_dir(args.algorithm, args.seed)
+    resumed = getattr(args, "resumed_from", None)
+    replay = EvalLog.read(out / EvalLog.NAME) if resumed else []
     t_start = time.perf_counter()
     with evaluator_from_args(args) as ev:
-        ev.start()
-        baseline = PAPER_TABLE3["non_optimized"]
-        before_score = ev.score(baseline)
-        before_traces = ev.traces(baseline)
-        t0 = time.perf_counter()
-        from feedrig.tuning import tune
+        # the run folder from the start: run.json says "running" until it says how the run ended
+        out.mkdir(parents=True, exist_ok=True)
+        _write_run_state(out, args, "running", resumed=resumed)
+        for g, r in replay:  # --resume: the recorded evaluations answer without a rig run
+            ev.cache.put(g, r)
+        log = EvalLog(out / EvalLog.NAME, ev.evaluate, replay)
+        res: Any = None
+        try:
+            ev.start()
+            baseline = PAPER_TABLE3["non_optimized"]
+            before_score = ev.score(baseline)
+            before_traces = ev.traces(baseline)
+            t0 = time.perf_counter()
+            from feedrig.tuning import tune
 
-        # the generation count at the budget is not known in advance (unchanged individuals are not re-run)
-        with progress_bar(show_progress(args), None, f"tune {args.algorithm}") as bar:
-            res = tune(ev, args.algorithm, seed=args.seed, space=args.space, population=args.population,
-                       target_fitness=args.target_fitness, progress=bar, **limits)
-        tune_s = time.perf_counter() - t0
-        best = res.best_gains
-        after_score = ev.score(best) if best is not None else None
-        after_traces = ev.traces(best) if best is not None else []
+            # the generation count at the budget is not known in advance (unchanged individuals are not re-run)
+            with progress_bar(show_progress(args), None, f"tune {args.algorithm}") as bar:
+                res = tune(log, args.algorithm, seed=args.seed, space=args.space, population=args.population,
+                           target_fitness=args.target_fitness, progress=bar, **limits)
+            tune_s = time.perf_counter() - t0
+            best = res.best_gains
+            after_score = ev.score(best) if best is not None else None
+            after_traces = ev.traces(best) if best is not None else []
+        except KeyboardInterrupt as e:
+            with signals_ignored():
+                partial = getattr(e, "result", res)
+                log.append(ev.partial_results())  # the finished part of the batch in flight
+                log.close()
+                payload = _save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
+            raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
+        log.close()
         info = ev.describe()
         rig_runs = ev.rig_runs
         payloads = list(ev.payloads_kg)
@@ -270,6 +333,8 @@ def run(args: argparse.Namespace) -> int:
         "evaluations_per_s": res.evaluations / tune_s if tune_s > 0 else None,
         "run_dir": str(out),
     }
+    if resumed:
+        result["resumed"] = {**resumed, "replayed_evaluations": len(replay)}
     write_tune_folder(out, args, result, res, payloads, before_traces, after_traces)
     if best is None or res.best_fitness <= 0.0:
         if not args.json:
@@ -325,7 +390,11 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
                             "payloads_kg": payloads, "test": result["test"], "workers": result["workers"]})
     for k in ("space", "travel_window", "payloads"):
         rec["arguments"].pop(k, None)
+    rec["state"] = "complete"
+    if "resumed" in result:
+        rec["resumed"] = result["resumed"]
     write_json(put("run.json"), rec)
+    files.append(EvalLog.NAME)
     write_history_csv(put("history.csv"), res, payloads)
     write_json(put("history.json"), history_json(res))
     write_generations_csv(put("generations.csv"), res.history)
@@ -360,3 +429,56 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
     result["files"] = files
     write_json(path, result)
     return files
+
+
+# ---- an interrupted tune -------------------------------------------------------------------------
+
+
+def _write_run_state(out: Path, args: argparse.Namespace, state: str, **extra: Any) -> dict[str, Any]:
+    """run.json with ``state`` (running, interrupted; write_tune_folder writes complete)."""
+    from feedrig.tuning_outputs import write_json
+
+    rec = run_record(args, {"kind": "tune", "state": state})
+    for k in ("space", "travel_window", "payloads", "resumed_from"):
+        rec["arguments"].pop(k, None)
+    rec.update({k: v for k, v in extra.items() if v is not None})
+    write_json(out / "run.json", rec)
+    return rec
+
+
+def _save_interrupted(out: Path, args: argparse.Namespace, e: BaseException, partial: Any, log: EvalLog,
+                      payloads: list[float], resumed: dict[str, Any] | None) -> dict[str, Any]:
+    """The run folder of an interrupted tune: run.json (state interrupted, the signal and
+    reason), evaluations.jsonl (every evaluation finished), history.csv / history.json /
+    generations.csv (the evaluations and generations of the completed batches), best_so_far.json
+    and result.json. No gain files (.h, .dcf, best_gains.json): the run has no result yet.
+    Returns the JSON object of the command's output."""
+    from feedrig.tuning_outputs import history_json, write_generations_csv, write_history_csv, write_json
+
+    files = ["run.json", EvalLog.NAME, "result.json"]
+    best = log.best()
+    intr = interrupt_info(e, out, evaluations=len(log.entries),
+                          resume=f"feedrig tune --resume {out}")
+    _write_run_state(out, args, "interrupted", interrupted=intr, resumed=resumed)
+    if partial is not None:
+        write_history_csv(out / "history.csv", partial, payloads)
+        write_json(out / "history.json", history_json(partial))
+        write_generations_csv(out / "generations.csv", partial.history)
+        files += ["history.csv", "history.json", "generations.csv"]
+    best_d = None
+    if best is not None:
+        best_d = {"gains": best[0].as_dict(), "fitness": best[1], "algorithm": args.algorithm, "seed": args.seed,
+                  "note": "best feasible gain set so far of an interrupted tune (not a finished result)"}
+        write_json(out / "best_so_far.json", best_d)
+        files.append("best_so_far.json")
+    result = {"state": "interrupted", "interrupted": intr, "algorithm": args.algorithm, "seed": args.seed,
+              "evaluations": len(log.entries),
+              "generations": len(partial.history) if partial is not None else 0,
+              "best_so_far": best_d, "run_dir": str(out), "files": files}
+    write_json(out / "result.json", result)
+    if not args.json:
+        sys.stdout.write(f"tune interrupted ({intr['reason']}) after {len(log.entries)} evaluations"
+                         + (f", best fitness so far {best[1]:.6g}" if best else "")
+                         + f"\nrun folder: {out}\nresume: feedrig tune --resume {out}\n")
+        sys.stdout.flush()
+    return result

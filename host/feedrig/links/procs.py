@@ -293,5 +293,36 @@ def all_states(link: str = "lcm") -> list[tuple[Path, dict[str, Any]]]:
     return out
 
 
+def running_pair(link: str, key: str) -> tuple[Path, dict[str, Any]] | None:
+    """The pair `feedrig rig up` started on bus address ``key`` (an LCM prefix, or a CAN
+    interface for ``link="can"``) if its supervisor is alive, else None."""
+    path = state_path(key, link)
+    st = read_state(path)
+    if not st:
+        return None
+    sup = int(st.get("supervisor", {}).get("pid", 0) or 0)
+    return (path, st) if sup and pid_alive(sup) else None
+
+
+def bus_conflict(link: str, key: str, *, starting: str = "this command") -> str | None:
+    """One drive per bus address: why ``starting`` may not start a firmware/plant pair on ``key``
+    (the LCM prefix, or the CAN interface for ``link="can"``) when `feedrig rig up` has one up
+    there, with the ways out (--attach, `feedrig rig down`); None when the address is free.
+    A second CAN pair would be a second drive node 1 on the bus (its SDO answers and PDOs mixed
+    with the first's); a second LCM pair on one prefix would answer the same channels."""
+    found = running_pair(link, key)
+    if found is None:
+        return None
+    _, st = found
+    sup = st.get("supervisor", {}).get("pid")
+    if link == "can":
+        where, opt = f"{key} (drive node {st.get('node_id') or 1})", f"--can-if {key}"
+    else:
+        where, opt = f"prefix {key}", f"--prefix {key}"
+    return (f"--link {link}: a rig is already up on {where}, started by `feedrig rig up` (supervisor pid {sup}); "
+            f"{starting} would start a second drive there: use the running one with --attach, or stop it with "
+            f"`feedrig rig down --link {link} {opt}`")
+
+
 def children_argv(state: dict[str, Any]) -> Sequence[str]:
     return [c.get("name", "?") for c in state.get("processes", [])]

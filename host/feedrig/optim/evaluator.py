@@ -25,6 +25,7 @@ __all__ = [
     "EvalCache",
     "Progress",
     "TuneResult",
+    "TuneInterrupted",
     "run_optimiser",
     "scalar_evaluator",
     "step_eval_result",
@@ -127,6 +128,19 @@ class TuneResult:
 EvaluateBatch = Callable[[list[Gains]], Sequence[EvalResult]]
 
 
+class TuneInterrupted(KeyboardInterrupt):
+    """A run stopped by KeyboardInterrupt (SIGINT; ``feedrig`` raises a KeyboardInterrupt for
+    SIGTERM too): ``result`` is the run so far (every evaluation whose generation completed, the
+    history, the best feasible set so far, stop reason "interrupted"); ``cause`` the
+    interrupt itself (``signum`` when it has one)."""
+
+    def __init__(self, result: TuneResult, cause: BaseException) -> None:
+        super().__init__("interrupted")
+        self.result = result
+        self.cause = cause
+        self.signum = int(getattr(cause, "signum", 2))
+
+
 class _Driver:
     def __init__(self, evaluate_batch: EvaluateBatch, cache: EvalCache) -> None:
         self.evaluate_batch = evaluate_batch
@@ -193,17 +207,29 @@ def run_optimiser(
                          rec.mean_fitness)
             )
 
-    if isinstance(optimiser, LoopOptimiser) and hasattr(optimiser, "run_loop"):
-        optimiser.run_loop(
-            lambda gains: [r.fitness for r in driver.batch(gains)], on_generation
-        )
-    else:
-        opt: Optimiser = optimiser  # type: ignore[assignment]
-        while not opt.should_stop():
-            asked = opt.ask()
-            results = driver.batch(asked)
-            opt.tell([r.fitness for r in results])
-            on_generation(opt.history[-1])
+    try:
+        if isinstance(optimiser, LoopOptimiser) and hasattr(optimiser, "run_loop"):
+            optimiser.run_loop(
+                lambda gains: [r.fitness for r in driver.batch(gains)], on_generation
+            )
+        else:
+            opt: Optimiser = optimiser  # type: ignore[assignment]
+            while not opt.should_stop():
+                asked = opt.ask()
+                results = driver.batch(asked)
+                opt.tell([r.fitness for r in results])
+                on_generation(opt.history[-1])
+    except KeyboardInterrupt as e:
+        if isinstance(e, TuneInterrupted):
+            raise
+        # the run so far: the best feasible evaluation (the optimiser's own best may be
+        # mid-update), every evaluation recorded, the completed generations
+        feasible = [r for r in driver.records if not r.reason]
+        best = max(feasible, key=lambda r: r.fitness, default=None)
+        raise TuneInterrupted(TuneResult(
+            optimiser=name, best_gains=best.gains if best is not None else None,
+            best_fitness=best.fitness if best is not None else 0.0, evaluations=len(driver.records),
+            history=list(history), records=list(driver.records), stop_reason="interrupted"), e) from e
     res = optimiser.result
     return TuneResult(
         optimiser=name,
