@@ -50,6 +50,8 @@ def write_run_files(args: argparse.Namespace, traces: Mapping[str, Trace], resul
     from feedrig.plots import plot_responses
 
     only = next(iter(traces.values()))
+    if getattr(args, "out", None):  # first: --plot / --trace-out may name a file in it
+        Path(args.out).mkdir(parents=True, exist_ok=True)
     if getattr(args, "trace_out", None):
         only.to_csv(args.trace_out)
     if getattr(args, "plot", None):

@@ -95,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         argv += ["--out", f"{args.out}/tune"]
     tune_args = build_parser().parse_args(argv)
+    tune_args._argv = argv  # its run.json's command line (`feedrig tune --resume` of its folder)
     # the tune's own JSON goes into ours; its text form is printed below
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):

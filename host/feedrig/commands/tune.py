@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from feedrig.cli import Interrupted, RunFailed, UsageError, add_common, emit, float_option, int_option, parse_float_list
+from feedrig.cli import (Interrupted, RunFailed, UsageError, add_common, emit, float_option, int_option,
+                         parse_float_list)
 from feedrig.commands._common import EvalLog, interrupt_info, run_record, signals_ignored, table
 
 __all__ = ["add_parser", "run", "add_tuning_options", "evaluator_from_args", "space_from_args",
@@ -42,7 +43,8 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--range", action="append", default=[], metavar="GENE=LOW:HIGH", dest="ranges",
                    help="search range of one gene (ki, ti_s, kv, tv_s, kp); repeatable; defaults: docs/tuning.md")
     t = p.add_argument_group("test and rigs")
-    t.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
+    t.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1,
+                   metavar="M", help="step height [m] (default 0.1)")
     t.add_argument("--duration", type=_float("--duration", positive=True, hi=100.0), default=0.1, metavar="S",
                    help="recorded length [s] (default 0.1)")
     t.add_argument("--loads", default=None, metavar="KG,KG,...",
