@@ -71,14 +71,25 @@ def _alive(pid: int) -> bool:
     return st != "Z"
 
 
-@pytest.mark.parametrize(("sig", "status", "workers"), [("SIGINT", 130, "1"), ("SIGTERM", 143, "2")])
-def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, sig: str, status: int,
-                                                              workers: str) -> None:
-    full, cut = tmp_path / "full", tmp_path / "cut"
-    r = _cli([*TUNE, "--workers", "1", "--out", str(full), "--json"], tmp_path)
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """The tune run to its end, with no interrupt: its folder and JSON object."""
+    base = tmp_path_factory.mktemp("whole")
+    r = _cli([*TUNE, "--workers", "1", "--out", str(base / "full"), "--json"], base)
     assert r.returncode == 0, r.stderr
     whole = _one_json(r.stdout)
     assert whole["evaluations"] > 14
+    return base / "full", whole
+
+
+@pytest.mark.parametrize(("sig", "status", "workers"), [("SIGINT", 130, "1"), ("SIGTERM", 143, "2")])
+def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, sig: str, status: int, workers: str,
+                                                              uninterrupted: tuple[Path, dict[str, Any]],
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    from feedrig.cli import main
+
+    full, whole = uninterrupted
+    cut = tmp_path / "cut"
 
     # interrupted after the second generation's batch (6 + 6 gain sets and the baseline)
     r = _cli([*TUNE, "--workers", workers, "--out", str(cut), "--json"], tmp_path,
@@ -100,8 +111,10 @@ def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, si
         assert not (cut / name).exists()
 
     # a settings option with --resume is refused: they come from the folder
-    r = _cli(["tune", "--resume", str(cut), "--seed", "4"], tmp_path)
-    assert r.returncode == 2 and "--resume" in r.stderr and "--seed" in r.stderr
+    capsys.readouterr()
+    assert main(["tune", "--resume", str(cut), "--seed", "4"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "--seed" in err
 
     r = _cli(["tune", "--resume", str(cut), "--json", "--workers", "1"], tmp_path)
     assert r.returncode == 0, r.stderr
@@ -116,8 +129,8 @@ def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, si
     assert len((cut / "evaluations.jsonl").read_text().splitlines()) == whole["evaluations"]
     assert json.loads((cut / "run.json").read_text())["state"] == "complete"
     # a finished tune is not resumed again
-    r = _cli(["tune", "--resume", str(cut)], tmp_path)
-    assert r.returncode == 2 and "nothing to resume" in r.stderr
+    assert main(["tune", "--resume", str(cut)]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
 
 
 def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path) -> None:
@@ -176,6 +189,7 @@ def test_interrupted_compare_keeps_the_finished_runs(tmp_path: Path) -> None:
     assert (out / "compare_runs.csv").read_text().count("\n") == len(runs) + 1
 
 
+@pytest.mark.slow  # studies 1-3 run whole first (about 40 s here)
 def test_interrupted_reproduce_keeps_the_finished_studies(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     r = _cli(["reproduce", "--quick", "--no-progress", "--out", str(out), "--json"], tmp_path,
