@@ -58,8 +58,8 @@ def test_sine_and_modal(capsys: pytest.CaptureFixture[str]) -> None:
     (["step", "--gains", "1,2,3,4,-5"], "kp"),
     (["step", "--gains", "non_optimized", "--rig", "no-such-rig"], "unknown rig"),
     (["step", "--gains", "non_optimized", "--load-kg", "-1"], "--load-kg"),
-    (["step", "--gains", "non_optimized", "--duration", "0"], "duration_s"),
-    (["sine", "--gains", "non_optimized", "--frequency", "nan"], "frequency_hz"),
+    (["step", "--gains", "non_optimized", "--duration", "0"], "--duration: must be a finite number in (0, 100] s"),
+    (["sine", "--gains", "non_optimized", "--frequency", "nan"], "--frequency: must be a finite number in (0, 10000] Hz"),
     (["step", "--gains", "30,0.00001,300,0.1,100"], "ti_s"),  # refused by the drive: below the tick
     (["nosuch"], "invalid choice"),
 ])

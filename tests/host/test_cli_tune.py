@@ -138,7 +138,7 @@ def test_compare_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 @pytest.mark.unit
 @pytest.mark.parametrize("argv, reason", [
     (["tune", "--algorithm", "pso"], "--algorithm"),
-    (["tune", "--population", "3"], "--population: must be >= 4"),
+    (["tune", "--population", "3"], "--population: must be in [4, 100000]"),
     (["tune", "--population", "x"], "--population: expected an integer"),
     (["tune", "--range", "kp=500:50"], "LOW must be below HIGH"),
     (["tune", "--range", "kq=1:2"], "GENE"),
