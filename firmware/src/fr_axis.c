@@ -303,6 +303,9 @@ static uint32_t check_faults(const fr_axis_t *ax, const fr_sensors_t *in)
     if (c->encoder_m < p->travel_min_m || c->encoder_m > p->travel_max_m) {
         f |= FR_FAULT_TRAVEL;
     }
+    if (fabs(c->encoder_m) > FR_DIVERGED_POSITION_M || fabs(in->current_a) > FR_DIVERGED_CURRENT_A) {
+        f |= FR_FAULT_DIVERGED;
+    }
     /* a NaN anywhere in the loop reaches the output or an integrator */
     /* NaN and infinities propagate through the sum (inf - inf is NaN too) */
     /* (v_cmd, i_cmd and duty reach u_cmd_v through clamps that pass NaN on) */
@@ -519,6 +522,7 @@ const char *fr_fault_name(uint32_t fault_bit)
     case FR_FAULT_WATCHDOG: return "watchdog";
     case FR_FAULT_SEQUENCE: return "tick_sequence";
     case FR_FAULT_EXTERNAL: return "external";
+    case FR_FAULT_DIVERGED: return "diverged";
     default: return "unknown";
     }
 }

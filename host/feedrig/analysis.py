@@ -20,7 +20,10 @@ def _meta(trace: Trace) -> dict[str, Any]:
     m = trace.metadata
     return {"rig": m.get("rig"), "link": m.get("link"), "gains": m.get("gains"),
             "payload_kg": m.get("payload_kg"), "seed": m.get("seed"), "faults": list(trace.faults),
-            "limit_events": m.get("limit_events", []), "versions": m.get("versions")}
+            "limit_events": m.get("limit_events", []), "versions": m.get("versions"),
+            # the trace's sampling: decimation > 1 when a long test was recorded whole at a lower rate
+            "sample_period_s": trace.sample_period_s,
+            "decimation": int(round(trace.sample_period_s / trace.tick_s)) if trace.tick_s > 0.0 else 1}
 
 
 def step_report(trace: Trace, amplitude_m: float | None = None) -> dict[str, Any]:
@@ -32,12 +35,18 @@ def step_report(trace: Trace, amplitude_m: float | None = None) -> dict[str, Any
     enc = step_metrics(t, ref, trace["encoder_m"], cur, step_start_s=0.0, amplitude_m=amplitude_m,
                        faulted=faulted)
     out: dict[str, Any] = {k: enc[k] for k in STEP_KEYS}
-    out.update({"settling_time_5pct_s": enc["settling_time_5pct_s"], "settled": enc["settled"],
-                "itae": enc["itae"]})
+    # the times stay the fitness's (t_u is the test length when not settled, docs/tuning.md);
+    # the flags say whether they were reached. A faulted run settled nowhere: its capture
+    # ends at the fault tick, which is no settling time.
+    out.update({"settling_time_5pct_s": enc["settling_time_5pct_s"], "settled": enc["settled"] and not faulted,
+                "settled_5pct": enc["settled_5pct"] and not faulted, "rise_reached": enc["rise_reached"],
+                "itae": enc["itae"],
+                "fault_time_s": float(t[-1]) if faulted and len(t) else None})
     if "interferometer_m" in trace.channels:
         ifm = step_metrics(t, ref, trace["interferometer_m"], None, step_start_s=0.0,
                            amplitude_m=amplitude_m, faulted=faulted)
         out["interferometer"] = {k: ifm[k] for k in STEP_KEYS if k != "peak_current_a"}
+        out["interferometer"].update(settled=ifm["settled"] and not faulted, rise_reached=ifm["rise_reached"])
     out.update(_meta(trace))
     return out
 

@@ -90,16 +90,64 @@ def parse_float_list(s: str, name: str, n: int | None = None) -> list[float]:
 
 
 def parse_gains(s: str) -> Any:
-    """KI,TI,KV,TV,KP or a Table 3 name (non_optimized, ga_control_model, aga_rigid_flexible)."""
+    """KI,TI,KV,TV,KP, a Table 3 name (non_optimized, ga_control_model, aga_rigid_flexible), or a
+    gains JSON file: a tune's ``best_gains.json`` (``{"gains": {"ki": ..., ...}, ...}``) or an
+    object with the five keys itself."""
     from feedrig.optim.space import PAPER_TABLE3, Gains
 
     if s in PAPER_TABLE3:
         return PAPER_TABLE3[s]
+    if s.lower().endswith(".json") or ("," not in s and Path(s).is_file()):
+        return _gains_file(s)
+    parts = [x.strip() for x in s.split(",") if x.strip() != ""]
+    if len(parts) == 1 and not _is_number(parts[0]):
+        raise UsageError(f"--gains: unknown gain set {s!r} (known: {', '.join(PAPER_TABLE3)}; or five numbers "
+                         "KI,TI,KV,TV,KP, or a gains JSON file such as a tune's best_gains.json)")
     vals = parse_float_list(s, "--gains", 5)
     try:
         return Gains(*vals)
     except ValueError as e:
         raise UsageError(f"--gains: {e}") from None
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def _gains_file(path: str) -> Any:
+    """The gains of a JSON file (see :func:`parse_gains`); any problem is a UsageError naming the file."""
+    from feedrig.optim.space import GENE_NAMES, Gains
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as e:
+        raise UsageError(f"--gains: cannot read {path}: {e.strerror or e}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise UsageError(f"--gains: {path} is not JSON ({e})") from None
+    d = doc.get("gains", doc) if isinstance(doc, dict) else None
+    if not isinstance(d, dict):
+        raise UsageError(f"--gains: {path}: expected an object with the keys {', '.join(GENE_NAMES)} "
+                         "(or a tune's best_gains.json, which holds them under \"gains\")")
+    missing = [k for k in GENE_NAMES if k not in d]
+    extra = sorted(k for k in d if k not in GENE_NAMES)
+    if missing or extra:
+        raise UsageError(f"--gains: {path}: needs exactly the keys {', '.join(GENE_NAMES)}"
+                         + (f" (missing {', '.join(missing)})" if missing else "")
+                         + (f" (unknown {', '.join(extra)})" if extra else ""))
+    vals: list[float] = []
+    for k in GENE_NAMES:
+        v = d[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise UsageError(f"--gains: {path}: {k} must be a number (got {v!r})")
+        vals.append(float(v))
+    try:
+        return Gains(*vals)
+    except ValueError as e:
+        raise UsageError(f"--gains: {path}: {e}") from None
 
 
 class _DefaultRig(str):

@@ -48,6 +48,7 @@ __all__ = [
     "rig_dir",
     "list_rigs",
     "DEFAULT_CHANNELS",
+    "trace_decimation",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -288,6 +289,26 @@ def _versions() -> dict[str, str]:
 # ---- the rig -------------------------------------------------------------------------------
 
 
+def _trace_capacity() -> int:
+    from feedrig import _native
+
+    return int(_native.TRACE_CAPACITY)
+
+
+def trace_decimation(n_ticks: int, n_channels: int, pre_trigger: int = 0, capacity: int | None = None) -> int:
+    """The smallest decimation (ticks per sample) at which a test of ``n_ticks`` ticks on
+    ``n_channels`` channels, with ``pre_trigger`` samples before it, fits in the drive's trace
+    buffer of ``capacity`` samples (default: the firmware's ``TRACE_CAPACITY``). ValueError
+    when ``pre_trigger`` alone fills the buffer."""
+    cap = _trace_capacity() if capacity is None else int(capacity)
+    per = cap // max(1, n_channels)
+    room = per - pre_trigger
+    if n_channels < 1 or room < 1:
+        raise ValueError(f"trace: {n_channels} channels with {pre_trigger} pre-trigger samples leave no room "
+                         f"in the drive's trace buffer of {cap} samples ({per} per channel)")
+    return max(1, -(-int(n_ticks) // room))
+
+
 def _int_in(name: str, v: Any, lo: int, hi: int) -> int:
     if type(v) is int and lo <= v <= hi:  # the common case first (bool is not int here either)
         return v
@@ -328,6 +349,11 @@ class Rig:
         self._rig_path_str = str(rig_path)
         self.tick_s = 1.0 / float(self.info["tick_hz"])
         self._versions = _versions()
+        #: the drive's trace buffer [samples, all channels together]
+        self.trace_capacity = _trace_capacity()
+
+    def _per_channel(self, n_channels: int) -> int:
+        return self.trace_capacity // max(1, n_channels)
 
     # context manager
     def __enter__(self) -> Rig:
@@ -367,16 +393,34 @@ class Rig:
         return list(_native.rig_modes(str(self.rig_path), self.payload_kg))
 
     # tests
-    def run(self, test: TestMove, *, channels: Sequence[str] | None = None, decimation: int = 1,
+    def run(self, test: TestMove, *, channels: Sequence[str] | None = None, decimation: int | None = None,
             pre_trigger: int = 0, stop_on_fault: bool = True) -> Trace:
-        """Run one test move from rest and return its trace (whole, CRC-checked)."""
+        """Run one test move from rest and return its trace (whole, CRC-checked).
+
+        The drive's trace buffer holds ``TRACE_CAPACITY`` samples shared by the channels
+        (65536: 9362 per channel with the 7 default channels, 0.468 s at 20 kHz). With
+        ``decimation=None`` (the default) the whole test is recorded: one sample every tick
+        when it fits, else one every ``d`` ticks with the smallest ``d`` that fits
+        (:func:`trace_decimation`; the trace's ``sample_period_s`` says which). An explicit
+        ``decimation`` whose capture does not fit raises ValueError before anything runs."""
         chans = tuple(channels) if channels is not None else self.channels
-        decimation = _int_in("decimation", decimation, 1, 1_000_000)
         pre_trigger = _int_in("pre_trigger", pre_trigger, 0, 1_000_000)
         n_ticks = math.floor(test.duration_s / self.tick_s + 0.5)  # as the drive rounds (floor(d/dt + 0.5))
         if n_ticks < 1:
             raise ValueError(f"duration_s must be at least one tick ({self.tick_s:g} s)")
+        if decimation is None and n_ticks + pre_trigger <= self._per_channel(len(chans)):
+            decimation = 1  # the common case: every tick fits
+        elif decimation is None:
+            decimation = trace_decimation(n_ticks, len(chans), pre_trigger, self.trace_capacity)
+        else:
+            decimation = _int_in("decimation", decimation, 1, 1_000_000)
         length = pre_trigger + -(-n_ticks // decimation)
+        if chans and length * len(chans) > self.trace_capacity:
+            need = trace_decimation(n_ticks, len(chans), pre_trigger, self.trace_capacity)
+            raise ValueError(f"trace: {n_ticks} ticks at decimation {decimation} need {length} samples per channel "
+                             f"x {len(chans)} channels, but the drive's trace buffer holds {self.trace_capacity} "
+                             f"samples ({self._per_channel(len(chans))} per channel): use decimation >= {need}, "
+                             "or leave it out (the smallest that fits)")
         if pre_trigger * decimation > 0xFFFFFFFF:  # the drive counts ticks in 32 bits
             raise ValueError(f"pre_trigger x decimation must be at most {0xFFFFFFFF} ticks "
                              f"(got {pre_trigger} x {decimation})")

@@ -383,6 +383,21 @@ void enabled_run(Harness& h, fwtest::RigidPlant& plant, uint32_t ticks, uint32_t
 }
 }  // namespace
 
+TEST_CASE("a diverged axis reaches the host as fault bit 7 and EMCY 0x8500", "[canopen][faults]") {
+  Harness h;
+  h.operational();
+  h.emcy_codes();
+  fr_axis_raise_fault(&h.ax(), FR_FAULT_DIVERGED);
+  h.download_u16(0x6040, 0, 0x00);  // any access notices
+  const auto em = h.emcy_codes();
+  REQUIRE(em.size() == 1);
+  CHECK(em[0] == CO_EMCY_DIVERGED);
+  CHECK(h.upload_uint(0x603F, 0) == CO_EMCY_DIVERGED);
+  CHECK((h.upload_uint(0x1001, 0) & 0x21) == 0x21);  // generic + device profile
+  CHECK(h.upload_uint(0x2400, 2) == (1u << 7));       // the fault bits the host names ("diverged")
+  CHECK(h.upload_uint(0x2400, 3) == FR_FAULT_DIVERGED);
+}
+
 TEST_CASE("plant link faults: lost, stale, malformed, stalled, heartbeat, bus-off", "[canopen][faults]") {
   Harness h;
   h.operational();

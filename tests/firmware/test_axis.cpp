@@ -671,3 +671,42 @@ TEST_CASE("clear_faults clears unconditionally; a persisting condition re-latche
     REQUIRE(l.out.duty == 0.0);
     REQUIRE(l.ax->c.t_on_s == 0.0);
 }
+
+TEST_CASE("divergence guard: a diverging loop faults with every limit off; the bounds are exact",
+          "[axis][fault]") {
+    SECTION("the gains that diverge on the ideal rigs (issue 13) trip it, output off") {
+        // every limit, trip and window at its default (off), as on the paper's ideal rigs
+        Loop l(fr_gains_t{13.4, 0.005, 261.0, 0.001, 20000.0});
+        fr_axis_enable(l.ax.get());
+        l.tick();
+        fr_move_t m{FR_MOVE_STEP, 0.1, 0, 0, 0, 0.1};
+        REQUIRE(fr_axis_start_move(l.ax.get(), &m) == FR_OK);
+        int k = 0;
+        for (; k < 2000 && l.ax->state != FR_STATE_FAULT; ++k) l.tick();
+        REQUIRE(l.ax->state == FR_STATE_FAULT);
+        REQUIRE(l.ax->first_fault == FR_FAULT_DIVERGED);
+        REQUIRE(k < 2000);  // within the 0.1 s test
+        REQUIRE(l.out.enable == 0);
+        REQUIRE(std::string(fr_fault_name(FR_FAULT_DIVERGED)) == "diverged");
+    }
+    SECTION("at the bounds: no fault; just past them: the fault") {
+        for (const bool past : {false, true}) {
+            for (const int which : {0, 1, 2, 3}) {
+                INFO("past " << past << " which " << which);
+                Loop l;
+                fr_axis_enable(l.ax.get());
+                l.tick();
+                fr_sensors_t s = l.plant.sense();
+                const double pos = past ? std::nextafter(FR_DIVERGED_POSITION_M, HUGE_VAL) : FR_DIVERGED_POSITION_M;
+                const double cur = past ? std::nextafter(FR_DIVERGED_CURRENT_A, HUGE_VAL) : FR_DIVERGED_CURRENT_A;
+                if (which == 0) s.encoder_pos_m = pos;
+                if (which == 1) s.encoder_pos_m = -pos;
+                if (which == 2) s.current_a = cur;
+                if (which == 3) s.current_a = -cur;
+                fr_axis_step(l.ax.get(), &s, &l.out);
+                // a jump of 1 km also leaves the loop's other checks alone: all are off
+                REQUIRE(l.ax->faults == (past ? uint32_t(FR_FAULT_DIVERGED) : 0u));
+            }
+        }
+    }
+}

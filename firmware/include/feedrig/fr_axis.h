@@ -61,8 +61,23 @@ enum {
     FR_FAULT_NONFINITE = 1u << 3,       /* a sensor value or controller state not finite */
     FR_FAULT_WATCHDOG = 1u << 4,        /* watchdog_ticks sensor samples missing in a row */
     FR_FAULT_SEQUENCE = 1u << 5,        /* a sensor sample for the wrong tick */
-    FR_FAULT_EXTERNAL = 1u << 6         /* raised by the port (lost link, bus-off, ...) */
+    FR_FAULT_EXTERNAL = 1u << 6,        /* raised by the port (lost link, bus-off, ...) */
+    FR_FAULT_DIVERGED = 1u << 7         /* the loop left every physical bound (FR_DIVERGED_*) */
 };
+
+/* The divergence guard: bounds no feed axis reaches, checked on every rig whatever its
+ * parameters (a rig with no travel window and no current trip, such as the paper's ideal
+ * ones, has nothing else to stop a diverging loop before its values overflow: issue 13's
+ * gains reached 5.9e110 A in 0.1 s and were reported as a success). It is a divergence
+ * detector, not a current limit (that is overcurrent_a), so its bounds lie far above
+ * whatever a loop that does not diverge produces even in the ideal model:
+ *   |encoder| > FR_DIVERGED_POSITION_M   1 km (the travel window's own range ends there)
+ *   |i_meas|  > FR_DIVERGED_CURRENT_A    1 GA: the Table 3 sets peak at 4.6-14.9 kA on the
+ *                                        ideal rigs, the feasible trials of the paper-scale
+ *                                        tune at up to 0.83 MA, its infeasible ones trip the
+ *                                        tuner's envelope by 5.5 MA (so a tune is unchanged) */
+#define FR_DIVERGED_POSITION_M 1.0e3
+#define FR_DIVERGED_CURRENT_A 1.0e9
 
 /* Limit-event bits (a clamp acting; not faults). */
 enum {

@@ -175,6 +175,7 @@ uint16_t co_emcy_code(uint32_t fault_bit, co_cause_t cause)
     case FR_FAULT_FOLLOWING_ERROR: return CO_EMCY_FOLLOWING;
     case FR_FAULT_TRAVEL: return CO_EMCY_TRAVEL;
     case FR_FAULT_NONFINITE: return CO_EMCY_SOFTWARE;
+    case FR_FAULT_DIVERGED: return CO_EMCY_DIVERGED;
     case FR_FAULT_WATCHDOG: return CO_EMCY_RPDO_TIMEOUT;
     case FR_FAULT_SEQUENCE: return cause == CO_CAUSE_MALFORMED ? CO_EMCY_PDO_LENGTH : CO_EMCY_PROTOCOL;
     case FR_FAULT_EXTERNAL:
@@ -218,7 +219,7 @@ void co_emcy(co_drive_t *d, uint16_t code, uint8_t fault_bit_no, co_cause_t caus
     if (d->ax->faults & (FR_FAULT_SEQUENCE | FR_FAULT_WATCHDOG | FR_FAULT_EXTERNAL)) {
         reg |= 0x10u; /* communication */
     }
-    if (d->ax->faults & (FR_FAULT_FOLLOWING_ERROR | FR_FAULT_TRAVEL | FR_FAULT_NONFINITE)) {
+    if (d->ax->faults & (FR_FAULT_FOLLOWING_ERROR | FR_FAULT_TRAVEL | FR_FAULT_NONFINITE | FR_FAULT_DIVERGED)) {
         reg |= 0x20u; /* device profile */
     }
     if (code == CO_EMCY_ERROR_PASSIVE || code == CO_EMCY_SYNC_LENGTH || code == CO_EMCY_PDO_LENGTH) {

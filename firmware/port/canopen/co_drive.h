@@ -71,6 +71,7 @@ extern "C" {
 #define CO_EMCY_RPDO_TIMEOUT 0x8250u    /* watchdog: sensor samples missing */
 #define CO_EMCY_FOLLOWING 0x8611u
 #define CO_EMCY_TRAVEL 0x8612u
+#define CO_EMCY_DIVERGED 0x8500u        /* position controller: the loop left every physical bound */
 
 /* Why the port raised a fault or an EMCY (EMCY byte 4, 0x2401 sub 16). */
 typedef enum {

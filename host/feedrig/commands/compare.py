@@ -24,10 +24,19 @@ from feedrig.commands.tune import (
 __all__ = ["add_parser", "run"]
 
 
+def _runs(s: str) -> int:
+    n = _int("--runs", 1)(s)
+    if n < 2:
+        raise UsageError(f"--runs: must be at least 2 (got {n}): the standard deviation and the "
+                         "Mann-Whitney U test of the best fitness are undefined for one run per algorithm")
+    return n
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("compare", help="compare tuning algorithms over several seeds at one evaluation budget")
-    p.add_argument("--runs", type=_int("--runs", 1), default=10, metavar="N",
-                   help="seeds per algorithm: --seed, --seed + 1, ... (default 10)")
+    p.add_argument("--runs", type=_runs, default=10, metavar="N",
+                   help="seeds per algorithm: --seed, --seed + 1, ... (default 10; at least 2: the standard "
+                        "deviation and the Mann-Whitney U test are undefined for one run)")
     p.add_argument("--algorithms", default="aga,ga,cmaes,de", metavar="A,B,...",
                    help="algorithms to compare, the first is the reference of the tests (default aga,ga,cmaes,de)")
     p.add_argument("--budget", type=_int("--budget", 1), default=None, metavar="EVALS",

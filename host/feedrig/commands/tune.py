@@ -243,7 +243,10 @@ def run(args: argparse.Namespace) -> int:
             res = tune(ev, args.algorithm, seed=args.seed, space=args.space, population=args.population,
                        target_fitness=args.target_fitness, progress=bar, **limits)
         tune_s = time.perf_counter() - t0
-        best = res.best_gains
+        # a tune whose best set is infeasible (fitness 0: every trial faulted, diverged or was
+        # refused) has no result: no best gains, no gain files (write_tune_folder)
+        feasible = res.best_gains is not None and res.best_fitness > 0.0
+        best = res.best_gains if feasible else None
         after_score = ev.score(best) if best is not None else None
         after_traces = ev.traces(best) if best is not None else []
         info = ev.describe()
@@ -269,12 +272,21 @@ def run(args: argparse.Namespace) -> int:
         "workers": info["workers"], "tune_wall_s": tune_s, "wall_s": wall_s,
         "evaluations_per_s": res.evaluations / tune_s if tune_s > 0 else None,
         "run_dir": str(out),
+        "feasible": feasible,
     }
+    if not feasible:
+        from collections import Counter
+
+        reasons = Counter(r.reason for r in res.records if r.reason)
+        result["infeasible_reasons"] = dict(reasons.most_common())
+        top = ", ".join(f"{n} x {why}" for why, n in reasons.most_common(3))
+        result["failure"] = (f"no feasible gain set: all {res.evaluations} trials were infeasible ({top}); "
+                             "no gain files written")
     write_tune_folder(out, args, result, res, payloads, before_traces, after_traces)
-    if best is None or res.best_fitness <= 0.0:
+    if not feasible:
         if not args.json:
             emit(args, result, _text(result))
-        raise RunFailed("no feasible gain set: every trial faulted, diverged or was refused", result)
+        raise RunFailed(result["failure"], result)
     emit(args, result, _text(result))
     return 0
 
@@ -331,7 +343,7 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
     write_generations_csv(put("generations.csv"), res.history)
     comment = (f"rig {result['rig']}, payloads {', '.join(f'{p:g}' for p in payloads)} kg ({result['combine']}), "
                f"{args.algorithm} seed {args.seed}, fitness {result['best_fitness']:.6g}")
-    if res.best_gains is not None:
+    if result["best_gains"] is not None:  # a feasible best set only (run() sets it to None otherwise)
         write_json(put("best_gains.json"), {"gains": res.best_gains.as_dict(), "fitness": result["best_fitness"],
                                             "algorithm": args.algorithm, "seed": args.seed, "rig": result["rig"],
                                             "payloads_kg": payloads, "combine": result["combine"]})

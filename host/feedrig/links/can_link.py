@@ -74,13 +74,13 @@ _EMCY = {
     0x8130: "heartbeat of the plant node lost", 0x8140: "recovered from bus-off",
     0x8200: "tick sequence: a sensor PDO lost, late or stale", 0x8210: "malformed PDO (length or format)",
     0x8240: "unexpected SYNC length", 0x8250: "sensor samples missing (watchdog)",
-    0x8611: "following error", 0x8612: "travel limit",
+    0x8500: "diverged: the loop left every physical bound", 0x8611: "following error", 0x8612: "travel limit",
 }
 _CAUSES = {0: "", 1: "lost sensor PDO", 2: "stale sensor PDO", 3: "malformed frame", 4: "bus-off",
            5: "plant heartbeat timeout", 6: "error passive", 7: "plant stalled in a run",
            8: "NMT left OPERATIONAL", 9: "drive fault"}
 _FAULT_NAMES = ["overcurrent", "following_error", "travel_limit", "nonfinite", "watchdog", "tick_sequence",
-                "external"]
+                "external", "diverged"]
 _LIMIT_NAMES = ["speed", "current", "voltage", "duty"]
 _STATES = ["disabled", "enabled", "running", "fault"]
 _TRACE_STATES = ["idle", "armed", "triggered", "done"]
