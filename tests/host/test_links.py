@@ -240,8 +240,14 @@ def test_trace_request_for_missing_data(rig: Rig) -> None:
 def test_refused_move_is_drive_error(rig: Rig) -> None:
     with pytest.raises(DriveError, match="channels: unknown signal 'nope'"):
         rig.run(StepTest(0.1, 0.01), channels=["ref_m", "nope"])
-    with pytest.raises(DriveError, match="trace: length x channels"):
-        rig.run(StepTest(0.1, 10.0), channels=["ref_m"] * 8)  # 8 x 200000 samples: over capacity
+    # 8 x 200000 samples: over the drive's capacity. The drive refuses such a capture itself ...
+    r = rig.link.arm_trace(["ref_m"] * 8, 1, 0, 200000)
+    assert isinstance(r, dict) and r["reason"].startswith("trace: length x channels")
+    # ... so Rig.run refuses an explicit decimation that needs it before anything runs, and by
+    # default records the whole test at the smallest decimation that fits (issue 13)
+    with pytest.raises(ValueError, match="trace buffer holds 65536 samples"):
+        rig.run(StepTest(0.1, 10.0), channels=["ref_m"] * 8, decimation=1)
+    rig.link.disable()
 
 
 def test_fault_stops_run(link: str) -> None:
