@@ -414,3 +414,22 @@ def test_drop_segment_is_refused_on_an_fd_bus(can_rig: Rig) -> None:
     assert isinstance(lk, CanLink)
     with pytest.raises(LinkError, match="refused inject"):
         lk.inject("drop_segment", 10)
+
+
+@pytest.mark.can
+def test_diverged_loop_is_a_fault_over_can(can_rig: Rig) -> None:
+    """The divergence guard over CAN (issue 13): the host reads fault bit 7 as "diverged",
+    the drive sends EMCY 0x8500, and the capture up to the fault equals the linked rig's."""
+    gains = {"ki": 13.4, "ti_s": 0.005, "kv": 261.0, "tv_s": 0.001, "kp": 20000.0}
+    can_rig.set_gains(gains)
+    tr = can_rig.run(StepTest(0.1, 0.1))
+    assert tr.faults == ["diverged"] and tr.metadata["first_fault"] == "diverged"
+    assert tr.n_samples < 2000  # stopped at the fault
+    lk = can_rig.link
+    assert isinstance(lk, CanLink)
+    assert "0x8500" in _emcy_codes(lk, "0x8500")
+    with open_rig("paper-rigid", link="linked", seed=1) as ref:
+        ref.set_gains(gains)
+        assert tr.equal(ref.run(StepTest(0.1, 0.1)))
+    lk.disable()
+    assert lk.clear_faults() is None

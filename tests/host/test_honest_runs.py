@@ -137,6 +137,20 @@ def test_long_step_recorded_whole_decimated(tmp_path: Path, capsys: pytest.Captu
     assert rc == 0 and "trace decimated: one sample every 3 ticks" in text
 
 
+@pytest.mark.lcm
+def test_long_step_over_lcm_equals_linked(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    require_multicast()
+    got = {}
+    for link in ("linked", "lcm"):
+        csv = tmp_path / f"{link}.csv"
+        rc, rep, err = cli(capsys, "step", "--rig", "paper-rigid", "--gains", "aga_rigid_flexible", "--duration",
+                           "1", "--link", link, "--json", "--trace-out", str(csv))
+        assert rc == 0, err
+        assert rep["decimation"] == 3
+        got[link] = csv.read_bytes()
+    assert got["lcm"] == got["linked"]
+
+
 @pytest.mark.rig
 def test_longest_accepted_step_runs(capsys: pytest.CaptureFixture[str]) -> None:
     rc, rep, err = cli(capsys, "step", "--rig", "paper-rigid", "--gains", "aga_rigid_flexible",
