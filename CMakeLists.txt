@@ -27,9 +27,13 @@ endif()
 include(cmake/FeedrigWarnings.cmake)
 include(cmake/FeedrigTickLto.cmake)
 
+# The native layers, arrows one way (docs/architecture.md): transport <- firmware,
+# transport <- sim, and linked (the in-process rig) <- firmware + sim.
 add_subdirectory(lcm_types)
+add_subdirectory(transport)
 add_subdirectory(firmware)
 add_subdirectory(sim)
+add_subdirectory(linked)
 if(FEEDRIG_PYTHON)
   add_subdirectory(host/native)
 endif()

@@ -1,4 +1,5 @@
 add_subdirectory(firmware)
 add_subdirectory(sim)
 add_subdirectory(lcm)
+add_subdirectory(can)
 add_subdirectory(linked)

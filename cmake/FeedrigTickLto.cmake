@@ -1,6 +1,6 @@
 # Link-time inlining of the linked rig's lockstep tick.
 #
-# One tick of LinkedRig::run_ticks (sim/linked) crosses three translation units:
+# One tick of LinkedRig::run_ticks (linked/) crosses three translation units:
 # fr_axis_step (the firmware core, C), Plant::step (sim/src/plant.cpp) and the
 # loop itself. Compiled apart, every tick pays two calls and passes the sensor
 # and actuation structs through memory. The objects holding them are built with

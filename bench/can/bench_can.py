@@ -38,7 +38,7 @@ def main() -> int:
     build = Path(os.environ.get("FEEDRIG_BUILD_DIR", ROOT / "build"))
     where = "qemu VM (scripts/can-vm.sh, TCG)" if os.environ.get("FEEDRIG_CAN_VM_GUEST") else "native vcan0"
     n = 20000
-    pp = str(build / "firmware/port/canopen/can-pingpong")
+    pp = str(build / "bench/can/can-pingpong")
 
     def pingpong(*extra: str) -> float:
         out = subprocess.run([pp, "--n", str(n), *extra], text=True, capture_output=True, check=True).stdout

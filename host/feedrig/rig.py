@@ -354,6 +354,24 @@ class Rig:
     def params(self) -> dict[str, float]:
         return self.link.read_params()
 
+    def store_params(self) -> None:
+        """The drive stores the parameters it runs with (its parameter file; CiA 301 0x1010
+        "save" on CAN): it starts with them from then on. DriveError when refused (the linked
+        rig's drive has no storage)."""
+        self._storage("store_params")
+
+    def restore_defaults(self) -> None:
+        """The drive stores the firmware defaults (CiA 301 0x1011 "load" on CAN), which it
+        starts with next time (after NMT reset node on CAN). DriveError when refused."""
+        self._storage("restore_defaults")
+
+    def _storage(self, what: str) -> None:
+        fn = getattr(self.link, what, None)
+        if fn is None:
+            raise DriveError(f"{what}: the {getattr(self.link, 'name', 'linked')} rig's drive has no parameter "
+                             "storage (the split links' drives have: link='lcm' or 'can')")
+        _raise_refusal(fn(), DriveError)
+
     def gains(self) -> Gains:
         p = self.link.read_params()
         return Gains(**{k: p[k] for k in GENE_NAMES})

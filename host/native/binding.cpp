@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,7 @@
 #include "feedrig/sim/modal_io.hpp"
 #include "feedrig/sim/rig.hpp"
 #include "linked_rig.hpp"
+#include "param_store.hpp"
 
 namespace py = pybind11;
 using feedrig::LinkedRig;
@@ -165,6 +167,7 @@ PYBIND11_MODULE(_native, m) {
   m.attr("TRACE_CAPACITY") = FR_TRACE_CAPACITY;
   m.attr("TRACE_MAX_CHANNELS") = FR_TRACE_MAX_CHANNELS;
   py::register_exception<feedrig::sim::RigError>(m, "RigFileError", PyExc_ValueError);
+  py::register_exception<feedrig::port::ParamFileError>(m, "DriveParamsError", PyExc_ValueError);
 
   m.def("param_table", []() {
     py::list out;
@@ -222,6 +225,25 @@ PYBIND11_MODULE(_native, m) {
   m.def("check_drive_params", [](const std::string& path) {
     feedrig::drive_params_for_rig(feedrig::sim::load_rig(path));
   });
+  // The drive's parameter file for a rig (what `feedrig rig up` gives the drive):
+  // the rig's [drive] section over the firmware defaults, tick_s = 1 / tick_hz.
+  m.def("write_drive_params", [](const std::string& rig_path, const std::string& out) {
+    const feedrig::sim::Rig rig = feedrig::sim::load_rig(rig_path);
+    const fr_params_t p = feedrig::drive_params_for_rig(rig);
+    const feedrig::port::Refusal r = feedrig::port::store_param_file(
+        out, p,
+        "derived from the rig file " + rig.path + " (rig " + rig.name +
+            "): its [drive] section over the firmware defaults, tick_s = 1 / tick_hz");
+    if (!r.ok()) throw std::runtime_error(r.reason);
+  }, py::arg("rig_path"), py::arg("out"));
+  // A drive parameter file as {name: value} (every parameter; DriveParamsError when refused).
+  m.def("read_drive_params", [](const std::string& path) {
+    const fr_params_t p = feedrig::port::load_param_file(path);
+    py::dict d;
+    const fr_param_desc_t* t = fr_param_table();
+    for (int i = 0; i < FR_PARAM_COUNT; ++i) d[t[i].name] = fr_param_get(&p, &t[i]);
+    return d;
+  }, py::arg("path"));
 
   py::class_<LinkedRig>(m, "LinkedRig")
       .def(py::init([](const std::string& path, std::optional<double> payload_kg, std::uint64_t seed) {

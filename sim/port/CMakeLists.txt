@@ -1,5 +1,15 @@
-# The plant simulator on Linux over LCM, with the simulator control (feedrig-plant).
+# The plant simulator on Linux: feedrig-plant over LCM with the simulator control
+# (feedrig_plant.cpp) or, with --link can, on SocketCAN (can_plant.cpp, also alone
+# as feedrig-can-plant). The transports (transport/lcm, transport/socketcan) are
+# shared with firmware/port.
+add_library(feedrig_can_plant STATIC can_plant.cpp)
+target_link_libraries(feedrig_can_plant PUBLIC feedrig_socketcan feedrig_sim)
+feedrig_cxx_warnings(feedrig_can_plant)
+
 add_executable(feedrig-plant feedrig_plant.cpp)
-# feedrig_can_plant (firmware/port/canopen): feedrig-plant --link can.
-target_link_libraries(feedrig-plant PRIVATE feedrig_lcm_port feedrig_sim feedrig_can_plant)
+target_link_libraries(feedrig-plant PRIVATE feedrig_lcm_port feedrig_link_select feedrig_sim feedrig_can_plant)
 feedrig_cxx_warnings(feedrig-plant)
+
+add_executable(feedrig-can-plant ${FEEDRIG_CAN_MAIN_SOURCE})
+target_compile_definitions(feedrig-can-plant PRIVATE FEEDRIG_CAN_MAIN=feedrig_can_plant_main)
+target_link_libraries(feedrig-can-plant PRIVATE feedrig_can_plant)

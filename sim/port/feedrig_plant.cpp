@@ -24,7 +24,6 @@
 #include <string>
 #include <vector>
 
-#include "feedrig/fr_params.h"
 #include "feedrig/lcmt_actuation.hpp"
 #include "feedrig/lcmt_rig_info.hpp"
 #include "feedrig/lcmt_sensors.hpp"
@@ -322,7 +321,7 @@ class PlantNode {
 
   void refuse(const lcmt_sim_control& m, const std::string& reason) {
     ++requests_refused_;
-    reply(m.request_id, m.op, lcmt_sim_reply::REFUSED, false, FR_E_ARG, reason);
+    reply(m.request_id, m.op, lcmt_sim_reply::REFUSED, false, lcmport::kCodeBadArgument, reason);
   }
 
   void reply(int64_t request_id, int8_t op, int8_t kind, bool ok, int32_t code, const std::string& reason) {
@@ -391,7 +390,7 @@ class PlantNode {
     ++requests_refused_;
     const std::string reason = "message: " + std::to_string(size) + " bytes on channel " + chan +
                                " do not decode as " + type + " (wrong type, truncated or corrupt); ignored";
-    reply(-1, 0, lcmt_sim_reply::REFUSED, false, FR_E_ARG, reason);
+    reply(-1, 0, lcmt_sim_reply::REFUSED, false, lcmport::kCodeBadArgument, reason);
     if (!opt_.quiet) std::fprintf(stderr, "%s: %s\n", kProg, reason.c_str());
   }
 
@@ -451,7 +450,8 @@ int main(int argc, char** argv) {
   std::vector<char*> lcm_argv;
   if (linksel::select(argc, argv, kProg, lcm_argv) == linksel::Link::kCan) return feedrig_can_plant_main(argc, argv);
   const lcmport::Options opt = lcmport::parse_options(
-      static_cast<int>(lcm_argv.size()) - 1, lcm_argv.data(), kProg, "a run waits this long for each actuation before aborting (default 2000)");
+      static_cast<int>(lcm_argv.size()) - 1, lcm_argv.data(), kProg, "a run waits this long for each actuation before aborting (default 2000)",
+      lcmport::Program::kPlant);
   lcmport::install_stop_handlers();
   lcmport::apply_rt_priority(kProg, opt.rt_priority);
   try {

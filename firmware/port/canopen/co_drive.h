@@ -16,6 +16,9 @@
  *                  actuation (CAN FD; classic mode: 5 segments),
  *                  TPDO2 statusword / mode / error code (on change), RPDO3 target position (sync)
  *   SDO server     expedited, segmented and block upload; expedited and segmented download
+ *   storage        0x1010 store parameters ("save"), 0x1011 restore default parameters ("load"):
+ *                  the port's store_params callback writes the set to non-volatile storage;
+ *                  NMT reset node (and the next start) boots with what was stored
  *   CiA 402        controlword 0x6040, statusword 0x6041, modes 0x6060/0x6061
  *                  (8 cyclic synchronous position, -16 feedrig test move), 0x607A, 0x6064,
  *                  0x606C, 0x6078, 0x6065, gains 0x60F6/0x60F9/0x60FB
@@ -55,6 +58,7 @@ extern "C" {
 #define CO_ABORT_VALUE_HIGH 0x06090031u
 #define CO_ABORT_VALUE_LOW 0x06090032u
 #define CO_ABORT_GENERAL 0x08000000u
+#define CO_ABORT_STORE 0x08000020u      /* data cannot be transferred or stored to the application */
 #define CO_ABORT_STATE 0x08000022u
 
 /* ---- EMCY error codes ----------------------------------------------------------------- */
@@ -114,6 +118,15 @@ typedef enum {
     CO_BUS_ERROR_ACTIVE = 4    /* back to error active */
 } co_bus_event_t;
 
+/* CiA 301 signatures: written to 0x1010 / 0x1011 sub 1, as UNSIGNED32 little-endian. */
+#define CO_SIGNATURE_SAVE 0x65766173u /* "save" */
+#define CO_SIGNATURE_LOAD 0x64616F6Cu /* "load" */
+
+/* Non-volatile storage of the drive's parameters, provided by the port (the C core
+ * does no I/O): write `p` where the drive boots from; 0 when stored, else an SDO
+ * abort code (CO_ABORT_STORE), the old contents kept. */
+typedef uint32_t (*co_store_fn)(void *ctx, const fr_params_t *p);
+
 /* The SDO server's default timeout: 5 s, the host's default per-request timeout (CanLink
  * timeout_s), so that a client slow to acknowledge a block (python under emulation) is not
  * aborted before it would give up itself. */
@@ -129,7 +142,11 @@ typedef struct {
                                   server waits for the client's next frame (a block's acknowledgement,
                                   the next segment, the end) before aborting with 0x05040000; keep it
                                   >= the client's own response timeout (default CO_DEFAULT_SDO_TIMEOUT_US) */
-    fr_params_t boot_params;     /* NMT reset node re-initialises the axis with these */
+    fr_params_t boot_params;     /* NMT reset node re-initialises the axis with these: the stored set
+                                    (a store or a restore of the defaults replaces them) */
+    co_store_fn store_params;    /* 0x1010 / 0x1011; NULL: no storage (0x1010/0x1011 sub 1 read 0,
+                                    writes are refused with CO_ABORT_STORE) */
+    void *store_ctx;             /* passed to store_params */
     uint8_t classic;             /* 1: classic CAN, the plant-link PDOs as segments (co_seg_*, co_link.h);
                                     0 (default): one CAN FD frame each */
 } co_drive_config_t;

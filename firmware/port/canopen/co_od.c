@@ -49,7 +49,8 @@ enum {
     F_ST_MOVES, F_ST_MISSING, F_ST_APPLIED, F_ST_REFUSED, F_ST_TRACE, F_ST_NMT, F_ST_402,
     F_LC_SENSOR_RX, F_LC_LOST, F_LC_STALE, F_LC_MALFORMED, F_LC_SYNC_RX, F_LC_SYNC_MISMATCH,
     F_LC_TICK_TIMEOUTS, F_LC_HB_TIMEOUTS, F_LC_BUS_OFF, F_LC_ERR_PASSIVE, F_LC_SDO_ABORTS,
-    F_LC_EMCY, F_LC_TX_OVERFLOW, F_LC_EPOCH, F_LC_IN_RUN, F_LC_CAUSE
+    F_LC_EMCY, F_LC_TX_OVERFLOW, F_LC_EPOCH, F_LC_IN_RUN, F_LC_CAUSE,
+    F_STORE_ALL, F_RESTORE_ALL
 };
 
 #define U8 CO_T_UNSIGNED8
@@ -97,6 +98,11 @@ static const co_od_entry_t kTable[] = {
     {0x1008, 0, VAR, STR, CONST, 0, K_CONST, 0, "Manufacturer device name", "Manufacturer device name", 0, 0, 0, "feedrig drive", ""},
     {0x1009, 0, VAR, STR, CONST, 0, K_CONST, 0, "Manufacturer hardware version", "Manufacturer hardware version", 0, 0, 0, "simulated", ""},
     {0x100A, 0, VAR, STR, CONST, 0, K_CONST, 0, "Manufacturer software version", "Manufacturer software version", 0, 0, 0, FR_FIRMWARE_VERSION, ""},
+    /* storage (CiA 301): read 1 = on command (0: no storage); write "save" / "load" */
+    S0(0x1010, ARR, "Store parameters", 1),
+    FLD(0x1010, 1, ARR, U32, RW, 0, F_STORE_ALL, "Store parameters", "Save all parameters", 0, U32MAX, 1, ""),
+    S0(0x1011, ARR, "Restore default parameters", 1),
+    FLD(0x1011, 1, ARR, U32, RW, 0, F_RESTORE_ALL, "Restore default parameters", "Restore all default parameters", 0, U32MAX, 1, ""),
     E(0x1014, 0, VAR, U32, RO, 0, K_COB_NODE, 0, "COB-ID EMCY", "COB-ID EMCY", 0, U32MAX, 128.0, ""),
     S0(0x1016, ARR, "Consumer heartbeat time", 1),
     FLD(0x1016, 1, ARR, U32, RW, 0, F_CONSUMER_HB, "Consumer heartbeat time", "Consumer heartbeat time 1", 0, 8388607.0, 0, "node << 16 | ms"),
@@ -437,6 +443,8 @@ static void field_value(const co_drive_t *d, uint16_t f, int64_t *iv, double *rv
     case F_MV_AMAX: *rv = d->move.a_max_m_s2; break;
     case F_MV_DUR: *rv = d->move.duration_s; break;
     case F_TC_NCH: *iv = d->trace_cfg.n_channels; break;
+    case F_STORE_ALL:
+    case F_RESTORE_ALL: *iv = d->cfg.store_params != 0 ? 1 : 0; break; /* bit 0: on command */
     case F_TC_DEC: *iv = d->trace_cfg.decimation; break;
     case F_TC_PRE: *iv = d->trace_cfg.pre_trigger; break;
     case F_TC_LEN: *iv = d->trace_cfg.length; break;
@@ -777,6 +785,32 @@ static uint32_t arm_trace(co_drive_t *d)
     return 0;
 }
 
+/* 0x1010 / 0x1011 sub 1: the set the next tick runs with (staged, else active), or the
+ * firmware defaults at this drive's tick, into storage; reset node boots with it then.
+ * Refused: a wrong signature or no storage (CO_ABORT_STORE), a run in progress
+ * (CO_ABORT_STATE), a failed write (the port's code); nothing changes then. */
+static uint32_t store(co_drive_t *d, uint32_t signature, int defaults)
+{
+    if (signature != (defaults ? CO_SIGNATURE_LOAD : CO_SIGNATURE_SAVE) || d->cfg.store_params == 0) {
+        return refuse(d, CO_ABORT_STORE, FR_E_ARG, 0, (double)signature);
+    }
+    if (d->in_run) {
+        return refuse(d, CO_ABORT_STATE, FR_E_STATE, 0, 0.0);
+    }
+    fr_params_t p = *fr_axis_params(d->ax);
+    if (defaults) {
+        const double tick_s = p.tick_s; /* the drive's own tick: restoring defaults keeps it */
+        fr_params_defaults(&p);
+        p.tick_s = tick_s;
+    }
+    const uint32_t rc = d->cfg.store_params(d->cfg.store_ctx, &p);
+    if (rc != 0u) {
+        return refuse(d, rc, FR_E_STATE, 0, 0.0);
+    }
+    d->cfg.boot_params = p;
+    return 0;
+}
+
 static uint32_t write_field(co_drive_t *d, const co_od_entry_t *e, int64_t iv, double rv)
 {
     switch (e->arg) {
@@ -820,6 +854,8 @@ static uint32_t write_field(co_drive_t *d, const co_od_entry_t *e, int64_t iv, d
     case F_TC_PRE: d->trace_cfg.pre_trigger = (uint32_t)iv; return 0;
     case F_TC_LEN: d->trace_cfg.length = (uint32_t)iv; return 0;
     case F_TC_ARM: return arm_trace(d);
+    case F_STORE_ALL: return store(d, (uint32_t)iv, 0);
+    case F_RESTORE_ALL: return store(d, (uint32_t)iv, 1);
     case F_RD_CH: d->rd_channel = (uint8_t)iv; return 0;
     case F_RD_FIRST: d->rd_first = (uint32_t)iv; return 0;
     case F_RD_COUNT: d->rd_count = (uint32_t)iv; return 0;

@@ -5,33 +5,63 @@
 // ENOBUFS (interface down, no buffer) is a bus-off for the node; the first send
 // that works again after a retry is the restart. Controller error frames
 // (bus-off, error passive, restarted) arrive as events.
+//
+// Parameters: the node boots from the drive's parameter file (--params,
+// param_store.hpp; the firmware defaults when it holds none), and CiA 301's
+// 0x1010 "save" / 0x1011 "load" write the running set / the defaults to it,
+// atomically, through the node's store_params callback; NMT reset node and the
+// next start boot with what was stored.
 #include <cinttypes>
 #include <cstdio>
 #include <memory>
 
 #include "can_options.hpp"
 #include "co_drive.h"
-#include "feedrig/sim/rig.hpp"
-#include "linked_rig.hpp"
+#include "param_store.hpp"
 #include "socketcan.hpp"
 
 namespace feedrig::canport {
 namespace {
 constexpr const char* kProg = "feedrig-fw";
+
+struct Storage {
+  port::ParamStorage files;
+  bool quiet = false;
+};
+
+// co_drive_config_t::store_params: the set into the parameter file, or CO_ABORT_STORE.
+uint32_t store_params(void* ctx, const fr_params_t* p) {
+  const Storage& s = *static_cast<const Storage*>(ctx);
+  const port::Refusal r = s.files.store(*p);
+  if (!s.quiet || !r.ok()) {
+    std::fprintf(stderr, "%s: %s\n", kProg, r.ok() ? ("parameters stored in " + s.files.path()).c_str() : r.reason.c_str());
+  }
+  return r.ok() ? 0u : CO_ABORT_STORE;
 }
+}  // namespace
 
 int fw_main(int argc, char** argv) {
   const Options o = parse(argc, argv, kProg, "plant", true);
   install_stop_handlers();
   co_drive_config_t cfg;
   co_drive_config_defaults(&cfg);
+  Storage storage{port::ParamStorage(o.params), o.quiet};
   try {
-    sim::Rig rig = sim::load_rig(o.rig);
-    if (o.have_payload) rig = rig.with_payload(o.payload_kg);
-    cfg.boot_params = drive_params_for_rig(rig);
+    bool stored = false;
+    cfg.boot_params = storage.files.boot(&stored);
+    if (!o.quiet) {
+      std::fprintf(stderr, "%s: parameters: %s\n", kProg,
+                   stored ? ("stored in " + o.params).c_str()
+                          : o.params.empty() ? "the firmware defaults (no --params: nothing is stored)"
+                                             : ("the firmware defaults (" + o.params + " holds none yet)").c_str());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: %s\n", kProg, e.what());
     return 2;
+  }
+  if (storage.files.present()) {
+    cfg.store_params = store_params;
+    cfg.store_ctx = &storage;
   }
   if (o.node_id) cfg.node_id = static_cast<uint8_t>(o.node_id);
   if (o.peer_node) cfg.plant_node_id = static_cast<uint8_t>(o.peer_node);
@@ -60,7 +90,7 @@ int fw_main(int argc, char** argv) {
   auto ax = std::make_unique<fr_axis_t>();
   const fr_param_error_t pe = fr_axis_init(ax.get(), &cfg.boot_params);
   if (pe.code != FR_OK) {
-    std::fprintf(stderr, "%s: the rig's drive parameters are refused (parameter %d: %s)\n", kProg,
+    std::fprintf(stderr, "%s: the stored drive parameters are refused (parameter %d: %s)\n", kProg,
                  static_cast<int>(pe.param), fr_strerror(pe.code));
     return 2;
   }

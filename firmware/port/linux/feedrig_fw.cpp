@@ -18,9 +18,16 @@
 //     actuation published; watchdog_ticks of them in a row latch the watchdog fault
 //     (PWM off). While the plant is paused nothing is expected: no ticks, no watchdog.
 //
-//   feedrig-fw [--link lcm] --rig FILE [--lcm-url URL] [--prefix P] [--payload-kg KG] [--seed N]
+// Parameters: the drive starts from its own storage, the parameter file of
+// --params (param_store.hpp; the firmware defaults when the file does not exist
+// yet or no --params is given), never from the simulator's rig file; it takes
+// new parameters over the link (PARAM_WRITE) and, on STORE_PARAMS, writes the
+// set it runs with to the file (atomically), or on RESTORE_DEFAULTS the firmware
+// defaults (at its tick), which it then starts with next time.
+//
+//   feedrig-fw [--link lcm] [--params FILE] [--lcm-url URL] [--prefix P]
 //              [--realtime-hz HZ] [--tick-timeout-ms MS]
-//   feedrig-fw --link can --rig FILE [--can-if IF] ...   (the SocketCAN port, can_options.hpp)
+//   feedrig-fw --link can [--params FILE] [--can-if IF] ...   (the SocketCAN port, can_options.hpp)
 #include <cinttypes>
 #include <cstdio>
 #include <exception>
@@ -44,10 +51,9 @@
 #include "feedrig/lcmt_trace_chunk.hpp"
 #include "feedrig/lcmt_trace_info.hpp"
 #include "feedrig/lcmt_trace_request.hpp"
-#include "feedrig/sim/rig.hpp"
 #include "lcm_port.hpp"
 #include "link_select.hpp"
-#include "linked_rig.hpp"
+#include "param_store.hpp"
 
 namespace feedrig {
 namespace {
@@ -58,6 +64,7 @@ using port::code_refusal;
 using port::Refusal;
 
 constexpr const char* kProg = "feedrig-fw";
+static_assert(lcmport::kCodeBadArgument == FR_E_ARG, "the plant's reply code of a malformed request");
 constexpr double kDefaultTickTimeoutMs = 500.0;
 constexpr int32_t kMaxChunk = 8192;
 
@@ -68,12 +75,12 @@ const char* trace_state_name(fr_trace_state_t s) {
 
 class FirmwareNode {
  public:
-  FirmwareNode(const lcmport::Options& opt, const sim::Rig& rig)
-      : opt_(opt), lcm_(opt.url), tick_lcm_(opt.tick_url), pub_(lcm_), tick_pub_(tick_lcm_) {
+  FirmwareNode(const lcmport::Options& opt, const port::ParamStorage& storage, const fr_params_t& boot)
+      : opt_(opt), storage_(storage), lcm_(opt.url), tick_lcm_(opt.tick_url), pub_(lcm_), tick_pub_(tick_lcm_) {
     lcmport::check_lcm(lcm_, kProg, opt.url);
     lcmport::check_lcm(tick_lcm_, kProg, opt.tick_url);
-    const Refusal r = drive_.init(drive_params_for_rig(rig));
-    if (!r.ok()) throw sim::RigError("drive", r.reason);
+    const Refusal r = drive_.init(boot);
+    if (!r.ok()) throw port::ParamFileError(storage.path() + ": " + r.reason);
     timeout_ns_ = static_cast<int64_t>(
         (opt.tick_timeout_ms > 0 ? opt.tick_timeout_ms : kDefaultTickTimeoutMs) * 1e6);
     const std::string& p = opt.prefix;
@@ -316,15 +323,42 @@ class FirmwareNode {
       case lcmt_drive_command::READ_PARAMS:
         publish_params(m.request_id);
         break;
+      case lcmt_drive_command::STORE_PARAMS:
+      case lcmt_drive_command::RESTORE_DEFAULTS:
+        ack(m.request_id, m.command, store(m.command == lcmt_drive_command::STORE_PARAMS));
+        break;
       default: {
         Refusal r;
         r.code = FR_E_ARG;
         r.param = "command";
         r.reason = "command: unknown drive command " + std::to_string(m.command) +
-                   " (1 enable, 2 disable, 3 clear_faults, 4 status, 5 trace_info, 6 read_params)";
+                   " (1 enable, 2 disable, 3 clear_faults, 4 status, 5 trace_info, 6 read_params,"
+                   " 7 store_params, 8 restore_defaults)";
         ack(m.request_id, m.command, r);
       }
     }
+  }
+
+  // STORE_PARAMS: the set the next tick runs with (staged, else active) into the
+  // parameter file; RESTORE_DEFAULTS: the firmware defaults at this drive's tick,
+  // for its next start (CiA 301 0x1011: defaults apply after a reset). Not during a
+  // run: writing a file is no business of the tick.
+  Refusal store(bool params) {
+    const char* what = params ? "store" : "restore";
+    if (in_run_) {
+      Refusal r = code_refusal(FR_E_STATE, what);
+      r.reason += " (not while a run is in progress)";
+      return r;
+    }
+    const Refusal r = params ? storage_.store(*fr_axis_params(&drive_.axis()))
+                             : storage_.restore_defaults(drive_.axis().params.tick_s);
+    if (!opt_.quiet) {
+      std::fprintf(stderr, "%s: %s\n", kProg,
+                   r.ok() ? (std::string(params ? "parameters stored in " : "firmware defaults stored in ") +
+                             storage_.path() + (params ? "" : " (they apply at the next start)")).c_str()
+                          : r.reason.c_str());
+    }
+    return r;
   }
 
   void on_test_move(const lcm::ReceiveBuffer* rb, const std::string& chan) {
@@ -527,6 +561,7 @@ class FirmwareNode {
   }
 
   lcmport::Options opt_;
+  port::ParamStorage storage_;
   lcm::LCM lcm_;       // drive link + simulator replies (--lcm-url)
   lcm::LCM tick_lcm_;  // plant link: sensors in, actuation out (--tick-url)
   lcmport::Publisher pub_, tick_pub_;
@@ -569,15 +604,23 @@ int main(int argc, char** argv) {
   if (linksel::select(argc, argv, kProg, lcm_argv) == linksel::Link::kCan) return feedrig_can_fw_main(argc, argv);
   const lcmport::Options opt = lcmport::parse_options(
       static_cast<int>(lcm_argv.size()) - 1, lcm_argv.data(), kProg,
-      "a run's missing-sample timeout: a tick without its sample after MS counts as missing (default 500)");
+      "a run's missing-sample timeout: a tick without its sample after MS counts as missing (default 500)",
+      lcmport::Program::kDrive);
   lcmport::install_stop_handlers();
   lcmport::apply_rt_priority(kProg, opt.rt_priority);
   try {
-    sim::Rig rig = sim::load_rig(opt.rig);
-    if (opt.have_payload) rig = rig.with_payload(opt.payload_kg);
-    FirmwareNode node(opt, rig);
+    const port::ParamStorage storage(opt.params);
+    bool stored = false;
+    const fr_params_t boot = storage.boot(&stored);
+    if (!opt.quiet) {
+      std::fprintf(stderr, "%s: parameters: %s\n", kProg,
+                   stored ? ("stored in " + opt.params).c_str()
+                          : opt.params.empty() ? "the firmware defaults (no --params: nothing is stored)"
+                                               : ("the firmware defaults (" + opt.params + " holds none yet)").c_str());
+    }
+    FirmwareNode node(opt, storage, boot);
     return node.run();
-  } catch (const sim::RigError& e) {
+  } catch (const port::ParamFileError& e) {
     std::fprintf(stderr, "%s: %s\n", kProg, e.what());
     return 2;
   } catch (const std::exception& e) {

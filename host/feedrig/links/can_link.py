@@ -3,7 +3,7 @@
 :class:`CanLink` implements :class:`feedrig.rig.Link` with the ``canopen``
 package (SDO, PDO, NMT, EMCY, :class:`canopen.BaseNode402`) over ``python-can``'s
 SocketCAN interface, and encodes the simulator-control frames of its own with
-``cantools`` from the DBC (firmware/port/canopen/feedrig.dbc): no frame is
+``cantools`` from the DBC (transport/can/feedrig.dbc): no frame is
 packed by hand here.
 
 By default it starts its own ``feedrig-fw --link can`` + ``feedrig-plant --link
@@ -13,7 +13,7 @@ can`` pair (the same programs of the build as the LCM link; ``feedrig-can-fw`` /
 can``). Bus layout and objects: docs/can.md, the EDS
 (firmware/port/canopen/feedrig-drive.eds) and the DBC. ``can_mode="classic"``
 runs the pair with ``--can-mode classic`` (a classic bus, MTU 16: the plant-link
-PDOs and SIM_STATUS as numbered 8-byte segments, firmware/port/canopen/feedrig-classic.dbc),
+PDOs and SIM_STATUS as numbered 8-byte segments, transport/can/feedrig-classic.dbc),
 and this side reassembles SIM_STATUS from its segments.
 
 Every call has a timeout; refusals come back as ``{"code", "param", "reason"}``
@@ -46,7 +46,7 @@ __all__ = ["CanLink", "EDS_PATH", "DBC_PATH", "DBC_CLASSIC_PATH", "CAN_MODES", "
            "can_available"]
 
 EDS_PATH = Path(__file__).resolve().parents[3] / "firmware" / "port" / "canopen" / "feedrig-drive.eds"
-DBC_PATH = Path(__file__).resolve().parents[3] / "firmware" / "port" / "canopen" / "feedrig.dbc"
+DBC_PATH = Path(__file__).resolve().parents[3] / "transport" / "can" / "feedrig.dbc"
 #: the segment frames of a classic bus (--can-mode classic)
 DBC_CLASSIC_PATH = DBC_PATH.with_name("feedrig-classic.dbc")
 CAN_MODES = ("fd", "classic")
@@ -66,7 +66,8 @@ _ABORTS = {
     0x06070010: "data type does not match, length of service parameter does not match",
     0x06090011: "sub-index does not exist", 0x06090030: "value range of parameter exceeded",
     0x06090031: "value of parameter written too high", 0x06090032: "value of parameter written too low",
-    0x08000000: "general error", 0x08000022: "not possible in the present device state",
+    0x08000000: "general error", 0x08000020: "data cannot be transferred or stored to the application",
+    0x08000022: "not possible in the present device state",
 }
 _EMCY = {
     0x0000: "error reset", 0x2310: "over-current", 0x6100: "non-finite value in the loops",
@@ -144,13 +145,21 @@ class CanProcessPair:
     fw_sdo_timeout_ms: float | None = None
     #: "fd" (default) or "classic" (--can-mode classic on both programs)
     can_mode: str = "fd"
+    #: the drive's parameter file, kept (derived from the rig when missing); None: the pair's own
+    #: (procs.pair_drive_params), removed when it stops
+    drive_params: Path | None = None
     children: dict[str, procs.Child] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.drive_params_path, self._owns_params = procs.pair_drive_params(self.drive_params, self.log_dir)
 
     def argv(self, name: str) -> list[str]:
         own, peer = (self.node_id, self.plant_node) if name == "feedrig-fw" else (self.plant_node, self.node_id)
-        a = [str(program(name)), "--link", "can", "--rig", str(self.rig_path), "--can-if", self.can_if,
-             "--node-id", str(own), "--peer-node", str(peer), "--seed", str(int(self.seed))]
-        if self.payload_kg is not None:
+        config = (["--params", str(self.drive_params_path)] if name == "feedrig-fw"
+                  else ["--rig", str(self.rig_path), "--seed", str(int(self.seed))])
+        a = [str(program(name)), "--link", "can", *config, "--can-if", self.can_if,
+             "--node-id", str(own), "--peer-node", str(peer)]
+        if self.payload_kg is not None and name != "feedrig-fw":
             a += ["--payload-kg", repr(float(self.payload_kg))]
         t = self.fw_tick_timeout_ms if name == "feedrig-fw" else self.plant_tick_timeout_ms
         if t is not None:
@@ -164,6 +173,7 @@ class CanProcessPair:
         return a
 
     def start(self, *, new_session: bool = False) -> None:
+        procs.prepare_drive_params(self.rig_path, self.drive_params_path, self._owns_params)
         for name in ("feedrig-fw", "feedrig-plant"):
             argv = self.argv(name)
             if self.log_dir is not None:
@@ -238,7 +248,9 @@ RESYNC_PAUSE_S = 0.1
 class CanLink:
     """The CAN link (see the module doc). Options: ``can_if``, ``node_id``, ``plant_node``,
     ``attach``, ``timeout_s`` (per request), ``fw_tick_timeout_ms``, ``plant_tick_timeout_ms``,
-    ``plant_heartbeat_ms``, ``fw_sdo_timeout_ms``, ``log_dir``, ``can_mode``.
+    ``plant_heartbeat_ms``, ``fw_sdo_timeout_ms``, ``log_dir``, ``can_mode``, ``drive_params``
+    (the drive's parameter file to keep, derived from the rig when missing; default: the pair's
+    own, removed when it stops).
 
     ``can_mode``: ``"fd"`` (default: each plant-link PDO one CAN FD frame) or ``"classic"``
     (``--can-mode classic`` on the programs it starts; SIM_STATUS is then reassembled from its
@@ -256,7 +268,8 @@ class CanLink:
                  node_id: int = 1, plant_node: int = 2, attach: bool = False, timeout_s: float = 5.0,
                  fw_tick_timeout_ms: float | None = None, plant_tick_timeout_ms: float | None = None,
                  plant_heartbeat_ms: float | None = None, log_dir: str | os.PathLike[str] | None = None,
-                 fw_sdo_timeout_ms: float | None = None, can_mode: str | None = None) -> None:
+                 fw_sdo_timeout_ms: float | None = None, can_mode: str | None = None,
+                 drive_params: str | os.PathLike[str] | None = None) -> None:
         import can
         import canopen
         import cantools
@@ -299,6 +312,7 @@ class CanLink:
         self.emcy: list[dict[str, Any]] = []
         self._lock = threading.Lock()
         self._plant_hb = 0.0
+        self._bootups = 0  # boot-up messages of the drive seen (NMT reset node, a restart)
         self._closed = False
         self.last_abort = 0
         self._probe = 0  # the next of _RESYNC_PROBES
@@ -311,7 +325,8 @@ class CanLink:
             self.pair = CanProcessPair(self.rig_path, can_if, payload_kg, int(seed), node_id, plant_node,
                                        fw_tick_timeout_ms, plant_tick_timeout_ms, plant_heartbeat_ms,
                                        Path(log_dir) if log_dir else None,
-                                       fw_sdo_timeout_ms=float(fw_sdo_timeout_ms), can_mode=can_mode)
+                                       fw_sdo_timeout_ms=float(fw_sdo_timeout_ms), can_mode=can_mode,
+                                       drive_params=Path(drive_params) if drive_params is not None else None)
             self.pair.start()
         n = node_id
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False}
@@ -341,6 +356,7 @@ class CanLink:
         # SdoCommunicationError (canopen counts MAX_RETRIES down to 0, so 0 would never raise)
         node.sdo.MAX_RETRIES = 1
         node.emcy.add_callback(self._on_emcy)
+        node.nmt.add_heartbeat_callback(self._on_drive_heartbeat)
         self.node = node
         deadline = time.monotonic() + max(self.timeout_s, 10.0)
         while True:  # the drive's heartbeat (the processes may still be starting)
@@ -420,6 +436,10 @@ class CanLink:
             self._sim_status.put(msg.decode(payload, decode_choices=False))
         except Exception:  # noqa: BLE001
             pass
+
+    def _on_drive_heartbeat(self, state: int) -> None:
+        if state == 0:
+            self._bootups += 1
 
     def _on_plant_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         self._plant_hb = time.monotonic()
@@ -544,6 +564,52 @@ class CanLink:
             name = next((n for n, d in self._params.items() if d["id"] == pid), "params")
             return self._param_refusal(code, name, val, abort)
         return None
+
+    def store_params(self) -> dict[str, Any] | None:
+        """CiA 301 0x1010 sub 1 = "save": the drive writes the parameters it runs with to its
+        parameter file; NMT reset node and its next start boot with them. None, or the refusal."""
+        return self._storage(0x1010, b"save", "store")
+
+    def restore_defaults(self) -> dict[str, Any] | None:
+        """CiA 301 0x1011 sub 1 = "load": the firmware defaults into the drive's parameter file;
+        they apply after NMT reset node or the drive's next start. None, or the refusal."""
+        return self._storage(0x1011, b"load", "restore")
+
+    def _storage(self, index: int, signature: bytes, what: str) -> dict[str, Any] | None:
+        abort = self._sdo_download_raw(index, 1, signature, what)
+        if abort == 0:
+            return None
+        self.last_abort = abort
+        why = {0x08000020: "the drive did not store (no parameter storage: started without --params, or "
+                           "its file could not be written; the stored set is unchanged)",
+               0x08000022: "not while a run is in progress"}.get(abort, "refused")
+        return {"code": FR_E_STATE, "param": what, "reason": f"{what}: {why}; {abort_text(abort)}"}
+
+    @property
+    def boot_count(self) -> int:
+        """How many boot-up messages of the drive this link has seen."""
+        return self._bootups
+
+    def reset_node(self, timeout_s: float = 10.0) -> None:
+        """NMT reset node: the drive re-initialises from its stored parameters (0x1010 / 0x1011)
+        and boots up again; then OPERATIONAL in the test-move mode, as at open."""
+        since = self._bootups
+        self._alive("reset node")
+        self.node.nmt.state = "RESET"
+        self.await_boot(since, timeout_s, "NMT reset node")
+
+    def await_boot(self, since: int, timeout_s: float = 10.0, doing: str = "a restart") -> None:
+        """Wait for a boot-up of the drive after `since` (boot_count before a reset or a restart
+        of its process), then put it OPERATIONAL in the test-move mode, as at open."""
+        deadline = time.monotonic() + timeout_s
+        while self._bootups <= since:
+            if time.monotonic() > deadline:
+                self._alive(doing)
+                raise LinkError(f"can: drive node {self.node_id} sent no boot-up within {timeout_s:g} s of {doing}")
+            time.sleep(0.01)
+        self.node.nmt.state = "OPERATIONAL"
+        self._sdo_write(0x6060, 0, MODE_TEST_MOVE, "mode")
+        self.node.tpdo_values[0x6041] = self._sdo_read(0x6041, 0)
 
     def _statusword(self) -> int:
         return int(self._sdo_read(0x6041, 0))

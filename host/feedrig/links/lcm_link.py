@@ -54,6 +54,7 @@ _TYPES_PACKAGE = "feedrig_lcmtypes"
 
 # LCM command constants (lcmt_drive_command / lcmt_sim_control / lcmt_sim_reply)
 _ENABLE, _DISABLE, _CLEAR_FAULTS, _STATUS, _TRACE_INFO, _READ_PARAMS = 1, 2, 3, 4, 5, 6
+_STORE_PARAMS, _RESTORE_DEFAULTS = 7, 8
 _RESET, _RUN, _STOP, _SIM_STATUS, _RIG_INFO, _INJECT = 1, 2, 3, 4, 5, 6
 _PROGRESS, _DONE, _REFUSED = 1, 2, 3
 _CODE_STOPPED = -102
@@ -187,6 +188,9 @@ class LcmLink:
     - ``log_dir``: keep the processes' output in DIR/feedrig-{fw,plant}.log;
     - ``rt_priority``: run both processes SCHED_FIFO at this priority with locked
       memory (root or CAP_SYS_NICE; for real-time mode on a quiet machine);
+    - ``drive_params``: the drive's parameter file (docs/drive-params.md) to keep: derived
+      from the rig when it does not exist, else used as it is (what the drive stored);
+      default: the pair's own, derived from the rig, removed when the pair stops;
     - ``check``: with ``attach``, False skips waiting for both processes at open
       (for probing one of them, as ``feedrig rig status`` does).
     """
@@ -199,7 +203,8 @@ class LcmLink:
                  timeout_s: float = 2.0, realtime_hz: float | None = None,
                  fw_tick_timeout_ms: float | None = None, plant_tick_timeout_ms: float | None = None,
                  startup_timeout_s: float = 20.0, log_dir: str | os.PathLike[str] | None = None,
-                 check: bool = True, rt_priority: int = 0) -> None:
+                 check: bool = True, rt_priority: int = 0,
+                 drive_params: str | os.PathLike[str] | None = None) -> None:
         if not (np.isfinite(timeout_s) and timeout_s > 0):
             raise ValueError(f"timeout_s must be finite and > 0 (got {timeout_s!r})")
         self.rig_path = Path(rig_path)
@@ -248,7 +253,8 @@ class LcmLink:
                 self._pair = ProcessPair(self.rig_path, self.prefix, self.url, self.tick_url, payload_kg, int(seed),
                                          realtime_hz,
                                          fw_tick_timeout_ms, plant_tick_timeout_ms,
-                                         Path(log_dir) if log_dir is not None else None, int(rt_priority))
+                                         Path(log_dir) if log_dir is not None else None, int(rt_priority),
+                                         drive_params=Path(drive_params) if drive_params is not None else None)
                 self._pair.start()
                 self._finalizer = weakref.finalize(self, self._pair.stop)
             self._info: dict[str, Any] | None = None
@@ -425,6 +431,16 @@ class LcmLink:
         m.num_params = len(m.name)
         a = self._request("PARAM_WRITE", m, "PARAM_ACK", "write_params", "feedrig-fw")
         return _refusal(a.applied, a.code, a.param, a.reason)
+
+    def store_params(self) -> dict[str, Any] | None:
+        """STORE_PARAMS: the drive writes the parameters it runs with to its parameter file
+        (what it starts with next time). None, or the refusal."""
+        return self._ack(_STORE_PARAMS, "store_params")
+
+    def restore_defaults(self) -> dict[str, Any] | None:
+        """RESTORE_DEFAULTS: the firmware defaults into the drive's parameter file, for its next
+        start (as CiA 301 0x1011 applies them after a reset). None, or the refusal."""
+        return self._ack(_RESTORE_DEFAULTS, "restore_defaults")
 
     def enable(self) -> dict[str, Any] | None:
         return self._ack(_ENABLE, "enable")

@@ -8,6 +8,10 @@ process that started it.
 
 Paths: the build tree is ``$FEEDRIG_BUILD_DIR`` (relative to the repository
 when relative) or ``<repo>/build`` — the same rule as ``scripts/setup.sh``.
+The drive (``feedrig-fw``) never reads the rig file: it gets its own parameter
+file (``--params``, docs/drive-params.md), which :func:`derive_drive_params`
+writes from the rig's ``[drive]`` section before the pair starts (a pair's own
+temporary file, removed when it stops, unless ``drive_params`` names one to keep).
 State files of ``feedrig rig up`` live in the run directory,
 ``$FEEDRIG_RUN_DIR`` or ``<repo>/runs`` (falling back to
 ``$XDG_RUNTIME_DIR/feedrig`` or ``/tmp/feedrig-<uid>`` when that is not writable).
@@ -32,7 +36,7 @@ from feedrig.rig import LinkError
 
 __all__ = [
     "repo_root", "build_dir", "program", "run_dir", "state_path", "describe_exit",
-    "ProcessPair", "Child", "read_state", "write_state", "pid_alive",
+    "ProcessPair", "Child", "read_state", "write_state", "pid_alive", "derive_drive_params",
 ]
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
@@ -70,6 +74,38 @@ _PROGRAMS = {
     "feedrig-fw": Path("firmware/port/linux/feedrig-fw"),
     "feedrig-plant": Path("sim/port/feedrig-plant"),
 }
+
+
+def derive_drive_params(rig_path: Path, out: Path) -> None:
+    """Write the drive's parameter file for a rig: its [drive] section over the firmware
+    defaults, tick_s = 1 / tick_hz (the native module, the format's one writer; atomic).
+    RigFileError for a rig file that does not load, LinkError when the file cannot be written."""
+    from feedrig import _native
+    from feedrig.rig import RigFileError
+
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _native.write_drive_params(str(rig_path), str(out))
+    except _native.RigFileError as e:
+        raise RigFileError(str(e)) from None
+    except (OSError, RuntimeError) as e:
+        raise LinkError(f"the drive's parameter file {out}: {e}") from None
+
+
+def pair_drive_params(given: Path | None, log_dir: Path | None = None) -> tuple[Path, bool]:
+    """The drive's parameter file of a pair and whether the pair owns it (derives it at
+    start, removes it at stop): `given` is kept (derived only when it does not exist yet);
+    else one beside the logs, or a temporary one."""
+    if given is not None:
+        return Path(given), False
+    if log_dir is not None:
+        return Path(log_dir) / "feedrig-fw.params", True
+    return Path(tempfile.gettempdir()) / f"feedrig-drive-{os.getpid()}-{secrets.token_hex(4)}.params", True
+
+
+def prepare_drive_params(rig_path: Path, path: Path, owned: bool) -> None:
+    if owned or not path.exists():
+        derive_drive_params(rig_path, path)
 
 
 def repo_root() -> Path:
@@ -194,13 +230,19 @@ class ProcessPair:
     plant_tick_timeout_ms: float | None = None
     log_dir: Path | None = None
     rt_priority: int = 0
+    #: the drive's parameter file, kept (derived from the rig when missing); None: a temporary one
+    drive_params: Path | None = None
     children: dict[str, Child] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        self.drive_params_path, self._owns_params = pair_drive_params(self.drive_params, self.log_dir)
+
     def argv(self, name: str) -> list[str]:
-        a = [str(program(name)), "--rig", str(self.rig_path), "--lcm-url", self.url,
-             "--tick-url", self.tick_url or default_tick_url(self.url),
-             "--prefix", self.prefix, "--seed", str(int(self.seed))]
-        if self.payload_kg is not None:
+        own = (["--params", str(self.drive_params_path)] if name == "feedrig-fw"
+               else ["--rig", str(self.rig_path), "--seed", str(int(self.seed))])
+        a = [str(program(name)), *own, "--lcm-url", self.url,
+             "--tick-url", self.tick_url or default_tick_url(self.url), "--prefix", self.prefix]
+        if self.payload_kg is not None and name != "feedrig-fw":
             a += ["--payload-kg", repr(float(self.payload_kg))]
         if self.realtime_hz:
             a += ["--realtime-hz", repr(float(self.realtime_hz))]
@@ -212,6 +254,7 @@ class ProcessPair:
         return a
 
     def start(self, *, new_session: bool = False) -> None:
+        prepare_drive_params(self.rig_path, self.drive_params_path, self._owns_params)
         for name in ("feedrig-fw", "feedrig-plant"):
             argv = self.argv(name)
             if self.log_dir is not None:
@@ -268,6 +311,8 @@ class ProcessPair:
                 c.log.close()
             except OSError:
                 pass
+        if getattr(self, "_owns_params", False):
+            self.drive_params_path.unlink(missing_ok=True)
         return out
 
 

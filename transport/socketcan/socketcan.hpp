@@ -1,5 +1,5 @@
 // feedrig SocketCAN port (Linux, C++17): a raw CAN socket that moves
-// co_frame_t (firmware/port/canopen/co_link.h) in batches (recvmmsg/sendmmsg),
+// co_frame_t (transport/can/co_link.h) in batches (recvmmsg/sendmmsg),
 // with CAN FD enabled, kernel id filters, and controller error frames turned
 // into bus events. Shared by feedrig-fw --link can and feedrig-plant --link can.
 #pragma once

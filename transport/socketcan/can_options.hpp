@@ -1,6 +1,7 @@
 // feedrig SocketCAN ports: command-line options shared by feedrig-fw --link can
 // and feedrig-plant --link can. Errors name the option and its range; exit 2.
-// --sdo-timeout-ms is the drive's alone (the node with the SDO server): parse(..., true).
+// The drive (the node with the SDO server: parse(..., true)) alone takes --sdo-timeout-ms
+// and its parameter file --params; the plant alone its rig file --rig, --payload-kg and --seed.
 #pragma once
 
 #include <csignal>
@@ -13,7 +14,8 @@
 namespace feedrig::canport {
 
 struct Options {
-  std::string rig;
+  std::string rig;            // plant: the rig file
+  std::string params;         // drive: its parameter file ("": the firmware defaults, no storage)
   std::string can_if = "vcan0";
   int node_id = 0;            // 0: the program's default (drive 1, plant 2)
   int peer_node = 0;          // drive: the plant node; plant: the drive node
@@ -47,9 +49,10 @@ constexpr double kSdoTimeoutMaxMs = 600000;
 
 [[noreturn]] inline void usage(const char* prog, const char* peer, int rc, bool sdo_server = false) {
   std::fprintf(rc ? stderr : stdout,
-               "usage: %s --link can --rig FILE [--can-if IF] [--node-id N] [--peer-node N]\n"
+               "usage: %s --link can %s [--can-if IF] [--node-id N] [--peer-node N]\n"
                "          [--heartbeat-ms MS] [--peer-heartbeat-ms MS] [--tick-timeout-ms MS]%s\n"
-               "          [--payload-kg KG] [--seed N] [--can-mode fd|classic] [--quiet]\n"
+               "          %s[--can-mode fd|classic] [--quiet]\n"
+               "%s"
                "  --can-if IF            SocketCAN interface, CAN FD capable unless classic (default vcan0)\n"
                "  --can-mode fd|classic  fd (default): each plant-link PDO one CAN FD frame; classic: as\n"
                "                         numbered classic 8-byte segments (a classic bus, MTU 16; docs/can.md)\n"
@@ -59,7 +62,13 @@ constexpr double kSdoTimeoutMaxMs = 600000;
                "  --peer-heartbeat-ms MS heartbeat consumer timeout of the peer, 0 off (default 1000)\n"
                "  --tick-timeout-ms MS   lockstep: how long a tick waits for the other side's frame\n"
                "%s",
-               prog, sdo_server ? " [--sdo-timeout-ms MS]" : "", peer,
+               prog, sdo_server ? "[--params FILE]" : "--rig FILE", sdo_server ? " [--sdo-timeout-ms MS]" : "",
+               sdo_server ? "" : "[--payload-kg KG] [--seed N] ",
+               sdo_server ? "  --params FILE          the drive's parameter storage (docs/drive-params.md): read at\n"
+                            "                         start (missing: the firmware defaults), written on 0x1010 \"save\"\n"
+                            "                         / 0x1011 \"load\"; without it: the defaults, unstored\n"
+                          : "  --rig FILE             the rig file (feedrig-rig v1 TOML)\n",
+               peer,
                sdo_server ? "  --sdo-timeout-ms MS    SDO server: how long a segmented or block transfer waits for\n"
                             "                         the client's next frame before aborting (0x05040000),\n"
                             "                         1..600000 (default 5000; keep >= the client's timeout)\n"
@@ -95,7 +104,16 @@ inline Options parse(int argc, char** argv, const char* prog, const char* peer, 
         std::fprintf(stderr, "%s: --link: this entry point is the CAN port (got '%s')\n", prog, l.c_str());
         std::exit(2);
       }
-    } else if (a == "--rig") o.rig = val();
+    } else if (a == "--rig" && sdo_server) {
+      std::fprintf(stderr, "%s: --rig: the drive does not read rig files; give it its parameter file with\n"
+                           "  --params FILE (feedrig rig up derives one from the rig's [drive] section)\n", prog);
+      std::exit(2);
+    } else if ((a == "--payload-kg" || a == "--seed") && sdo_server) {
+      std::fprintf(stderr, "%s: %s: a plant option (feedrig-plant); the drive has no payload and no noise\n",
+                   prog, a.c_str());
+      std::exit(2);
+    } else if (a == "--params" && sdo_server) o.params = val();
+    else if (a == "--rig") o.rig = val();
     else if (a == "--can-if") o.can_if = val();
     else if (a == "--node-id") o.node_id = static_cast<int>(num(prog, "--node-id", val(), 1, 127));
     else if (a == "--peer-node") o.peer_node = static_cast<int>(num(prog, "--peer-node", val(), 1, 127));
@@ -125,7 +143,7 @@ inline Options parse(int argc, char** argv, const char* prog, const char* peer, 
       usage(prog, peer, 2, sdo_server);
     }
   }
-  if (o.rig.empty()) {
+  if (!sdo_server && o.rig.empty()) {
     std::fprintf(stderr, "%s: --rig FILE is required\n", prog);
     std::exit(2);
   }

@@ -1,10 +1,11 @@
 /*
- * feedrig CANopen port: frames and the plant link.
+ * feedrig transport, CAN: frames and the plant link.
  *
- * C11, no heap, no globals, no I/O: the Linux port (firmware/port/linux) moves
- * co_frame_t to and from a SocketCAN socket; everything here is pure encoding
- * and decoding, shared by the drive node (co_drive.h) and the plant node
- * (sim/port, C++), and fuzzed (tests/canopen/fuzz_*.c).
+ * C11, no heap, no globals, no I/O: the SocketCAN ports (transport/socketcan)
+ * move co_frame_t to and from a socket; everything here is pure encoding and
+ * decoding, shared by the drive node (firmware/port/canopen/co_drive.h) and the
+ * plant node (sim/port/can_plant.cpp), and fuzzed (tests/canopen/fuzz_*.c).
+ * It includes no firmware and no sim header: both sides depend on it.
  *
  * Bus layout (11-bit identifiers; drive node id N = 1, plant node id P = 2 by default):
  *   0x000        NMT                          host -> all      classic, 2 bytes
@@ -24,7 +25,7 @@
  * exact) and the tick number, plant reset epoch and run id, so a lost, late,
  * duplicated or stale frame is detected by number, never absorbed. They are
  * single CAN FD frames (vcan takes FD with MTU 72); see docs/can.md and
- * firmware/port/canopen/feedrig.dbc.
+ * transport/can/feedrig.dbc.
  *
  * Classic mode (--can-mode classic; a classic-only bus, MTU 16): the three FD frames above
  * travel each as a numbered sequence of classic 8-byte frames on the same identifier, sent

@@ -31,7 +31,10 @@ namespace feedrig::lcmport {
 inline constexpr const char* kDefaultUrl = "udpm://239.255.76.67:7667?ttl=0";
 inline constexpr const char* kDefaultPrefix = "FEEDRIG_";
 
-// Plant reply codes beyond the firmware's FR_E_* (lcmt_sim_reply.code).
+// Reply codes of the plant (lcmt_sim_reply.code). A malformed request is the
+// firmware's FR_E_ARG (-7, fr_params.h; feedrig_fw.cpp asserts they agree), the
+// plant's own codes lie beyond the firmware's FR_E_*.
+inline constexpr int32_t kCodeBadArgument = -7;
 inline constexpr int32_t kCodeActuationTimeout = -100;
 inline constexpr int32_t kCodeActuationOutOfOrder = -101;
 inline constexpr int32_t kCodeStopped = -102;
@@ -192,8 +195,13 @@ class LatencyHistogram {
 
 // ---- options ------------------------------------------------------------------------------
 
+// Which program parses: the drive (feedrig-fw) reads its parameter file, the plant
+// (feedrig-plant) its rig file; neither reads the other's.
+enum class Program { kDrive, kPlant };
+
 struct Options {
-  std::string rig;
+  std::string rig;     // the plant's rig file (--rig)
+  std::string params;  // the drive's parameter file (--params; "": firmware defaults, no storage)
   std::string url = kDefaultUrl;
   std::string tick_url;  // "" : default_tick_url(url)
   std::string prefix = kDefaultPrefix;
@@ -206,52 +214,74 @@ struct Options {
   bool quiet = false;
 };
 
-[[noreturn]] inline void usage_exit(const char* prog, const char* extra, int rc) {
+[[noreturn]] inline void usage_exit(const char* prog, const char* extra, int rc, Program who = Program::kPlant) {
   std::FILE* f = rc == 0 ? stdout : stderr;
+  const bool drive = who == Program::kDrive;
   std::fprintf(f,
-               "usage: %s --rig FILE [--lcm-url URL] [--tick-url URL] [--prefix PREFIX] [--payload-kg KG]\n"
-               "          [--seed N] [--realtime-hz HZ] [--tick-timeout-ms MS] [--quiet]\n"
-               "  --rig FILE          rig file (feedrig-rig v1 TOML)\n"
+               "usage: %s %s [--lcm-url URL] [--tick-url URL] [--prefix PREFIX]%s\n"
+               "          [--realtime-hz HZ] [--tick-timeout-ms MS] [--quiet]\n"
+               "%s",
+               prog, drive ? "[--params FILE]" : "--rig FILE", drive ? "" : " [--payload-kg KG] [--seed N]",
+               drive ? "  --params FILE       the drive's parameter storage (docs/drive-params.md): read at start\n"
+                       "                      (missing: the firmware defaults), written on STORE_PARAMS /\n"
+                       "                      RESTORE_DEFAULTS; without it the drive runs on the defaults, unstored\n"
+                     : "  --rig FILE          rig file (feedrig-rig v1 TOML)\n");
+  std::fprintf(f,
+               ""
                "  --lcm-url URL       LCM provider of the drive link and simulator control (default %s)\n"
                "  --tick-url URL      LCM provider of the plant link, sensors and actuation\n"
                "                      (default: the --lcm-url with its port + 1)\n"
                "  --prefix PREFIX     channel prefix, so that several rigs share a network (default %s)\n"
-               "  --payload-kg KG     payload mass override [kg]\n"
-               "  --seed N            interferometer noise seed at start (the host reseeds on reset)\n"
+               "%s"
                "  --realtime-hz HZ    real-time mode: ticks paced by CLOCK_MONOTONIC at HZ (default: lockstep)\n"
                "  --rt-priority N     SCHED_FIFO priority 1..99 and locked memory (needs root or\n"
                "                      CAP_SYS_NICE; default 0: normal scheduling)\n"
                "  --tick-timeout-ms MS  %s\n",
-               prog, kDefaultUrl, kDefaultPrefix, extra);
+               kDefaultUrl, kDefaultPrefix,
+               drive ? "" : "  --payload-kg KG     payload mass override [kg]\n"
+                            "  --seed N            interferometer noise seed at start (the host reseeds on reset)\n",
+               extra);
   std::exit(rc);
 }
 
-inline double parse_double(const char* prog, const char* opt, const char* v, const char* extra) {
+inline double parse_double(const char* prog, const char* opt, const char* v, const char* extra,
+                           Program who = Program::kPlant) {
   char* end = nullptr;
   errno = 0;
   const double d = std::strtod(v, &end);
   if (end == v || *end != '\0' || errno != 0 || !std::isfinite(d)) {
     std::fprintf(stderr, "%s: %s: not a finite number: '%s'\n", prog, opt, v);
-    usage_exit(prog, extra, 2);
+    usage_exit(prog, extra, 2, who);
   }
   return d;
 }
 
-inline Options parse_options(int argc, char** argv, const char* prog, const char* timeout_doc) {
+inline Options parse_options(int argc, char** argv, const char* prog, const char* timeout_doc, Program who) {
+  const bool drive = who == Program::kDrive;
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* {
       if (i + 1 >= argc) {
         std::fprintf(stderr, "%s: %s needs a value\n", prog, a.c_str());
-        usage_exit(prog, timeout_doc, 2);
+        usage_exit(prog, timeout_doc, 2, who);
       }
       return argv[++i];
     };
     if (a == "-h" || a == "--help") {
-      usage_exit(prog, timeout_doc, 0);
+      usage_exit(prog, timeout_doc, 0, who);
+    } else if (a == "--rig" && drive) {
+      std::fprintf(stderr, "%s: --rig: the drive does not read rig files; give it its parameter file with\n"
+                           "  --params FILE (feedrig rig up derives one from the rig's [drive] section)\n", prog);
+      std::exit(2);
     } else if (a == "--rig") {
       o.rig = value();
+    } else if (a == "--params" && drive) {
+      o.params = value();
+    } else if ((a == "--payload-kg" || a == "--seed") && drive) {
+      std::fprintf(stderr, "%s: %s: a plant option (feedrig-plant); the drive has no payload and no noise\n",
+                   prog, a.c_str());
+      std::exit(2);
     } else if (a == "--lcm-url") {
       o.url = value();
     } else if (a == "--tick-url") {
@@ -259,34 +289,34 @@ inline Options parse_options(int argc, char** argv, const char* prog, const char
     } else if (a == "--prefix") {
       o.prefix = value();
     } else if (a == "--payload-kg") {
-      o.payload_kg = parse_double(prog, "--payload-kg", value(), timeout_doc);
+      o.payload_kg = parse_double(prog, "--payload-kg", value(), timeout_doc, who);
       if (!(o.payload_kg >= 0.0 && o.payload_kg <= 1000.0)) {
         std::fprintf(stderr, "%s: --payload-kg: must be in [0, 1000] kg (got %g)\n", prog, o.payload_kg);
         std::exit(2);
       }
       o.have_payload = true;
     } else if (a == "--seed") {
-      const double s = parse_double(prog, "--seed", value(), timeout_doc);
+      const double s = parse_double(prog, "--seed", value(), timeout_doc, who);
       if (!(s >= 0.0 && s <= 9007199254740992.0) || s != std::floor(s)) {
         std::fprintf(stderr, "%s: --seed: must be an integer in [0, 2^53] (got %g)\n", prog, s);
         std::exit(2);
       }
       o.seed = static_cast<uint64_t>(s);
     } else if (a == "--realtime-hz") {
-      o.realtime_hz = parse_double(prog, "--realtime-hz", value(), timeout_doc);
+      o.realtime_hz = parse_double(prog, "--realtime-hz", value(), timeout_doc, who);
       if (!(o.realtime_hz > 0.0 && o.realtime_hz <= 1.0e6)) {
         std::fprintf(stderr, "%s: --realtime-hz: must be in (0, 1e6] Hz (got %g)\n", prog, o.realtime_hz);
         std::exit(2);
       }
     } else if (a == "--tick-timeout-ms") {
-      o.tick_timeout_ms = parse_double(prog, "--tick-timeout-ms", value(), timeout_doc);
+      o.tick_timeout_ms = parse_double(prog, "--tick-timeout-ms", value(), timeout_doc, who);
       if (!(o.tick_timeout_ms >= 0.1 && o.tick_timeout_ms <= 600000.0)) {
         std::fprintf(stderr, "%s: --tick-timeout-ms: must be in [0.1, 600000] ms (got %g)\n", prog,
                      o.tick_timeout_ms);
         std::exit(2);
       }
     } else if (a == "--rt-priority") {
-      const double pr = parse_double(prog, "--rt-priority", value(), timeout_doc);
+      const double pr = parse_double(prog, "--rt-priority", value(), timeout_doc, who);
       if (!(pr >= 0 && pr <= 99) || pr != std::floor(pr)) {
         std::fprintf(stderr, "%s: --rt-priority: must be an integer in [0, 99] (got %g)\n", prog, pr);
         std::exit(2);
@@ -296,12 +326,12 @@ inline Options parse_options(int argc, char** argv, const char* prog, const char
       o.quiet = true;
     } else {
       std::fprintf(stderr, "%s: unknown option '%s'\n", prog, a.c_str());
-      usage_exit(prog, timeout_doc, 2);
+      usage_exit(prog, timeout_doc, 2, who);
     }
   }
-  if (o.rig.empty()) {
+  if (!drive && o.rig.empty()) {
     std::fprintf(stderr, "%s: --rig FILE is required\n", prog);
-    usage_exit(prog, timeout_doc, 2);
+    usage_exit(prog, timeout_doc, 2, who);
   }
   if (o.tick_url.empty()) o.tick_url = default_tick_url(o.url);
   if (o.prefix.find_first_of(" \t\n") != std::string::npos) {

@@ -1,6 +1,7 @@
 /*
- * feedrig firmware: what crosses the boundary between the drive and the power
- * stage / sensors once per tick. The plant simulator produces fr_sensors_t and
+ * feedrig transport: what crosses the boundary between the drive and the power
+ * stage / sensors once per tick. Shared by the firmware core (fr_axis.h) and the
+ * plant (sim/), which depend on it and never on each other. The plant simulator produces fr_sensors_t and
  * consumes fr_actuation_t; a real drive would fill them from its ADCs and
  * encoder interface and write them to its PWM timer.
  *
