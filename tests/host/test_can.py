@@ -310,7 +310,8 @@ def test_can_mode_option_is_checked(name: str) -> None:
     from feedrig.links.can_link import program
     from feedrig.rig import resolve_rig
 
-    p = subprocess.run([str(program(name)), "--link", "can", "--rig", str(resolve_rig("paper-rigid")),
+    config = [] if name == "feedrig-fw" else ["--rig", str(resolve_rig("paper-rigid"))]  # the drive: no rig file
+    p = subprocess.run([str(program(name)), "--link", "can", *config,
                         "--can-mode", "half"], capture_output=True, text=True, timeout=30)
     assert p.returncode == 2 and f"{name}: --can-mode: must be fd or classic (got 'half')" in p.stderr
     h = subprocess.run([str(program(name)), "--link", "can", "--help"], capture_output=True, text=True, timeout=30)
@@ -328,9 +329,8 @@ def test_fd_programs_refuse_a_classic_interface(classic_if: str) -> None:
     import subprocess
 
     from feedrig.links.can_link import program
-    from feedrig.rig import resolve_rig
 
-    p = subprocess.run([str(program("feedrig-fw")), "--link", "can", "--rig", str(resolve_rig("paper-rigid")),
+    p = subprocess.run([str(program("feedrig-fw")), "--link", "can",
                         "--can-if", classic_if, "--quiet"], capture_output=True, text=True, timeout=30)
     assert p.returncode == 3 and "MTU 16" in p.stderr and "--can-mode classic" in p.stderr, p.stderr
 

@@ -18,7 +18,7 @@ import pytest
 
 from feedrig.links.lcm_link import LcmLink
 from feedrig.optim.space import PAPER_TABLE3
-from feedrig.rig import LinkError, StepTest, open_rig, resolve_rig
+from feedrig.rig import LinkError, RigFileError, StepTest, open_rig, resolve_rig
 
 from lcm_env import require_multicast
 
@@ -220,9 +220,15 @@ def test_nobody_answers() -> None:
 
 def test_process_that_fails_to_start_is_reported(tmp_path: Path) -> None:
     require_multicast()
+    # the drive refuses its parameter file: it exits with status 2, reported with its last output
+    bad_params = tmp_path / "bad.params"
+    bad_params.write_text("format = feedrig-drive-params\nversion = 1\nkp = -1\n")
+    with pytest.raises(LinkError, match=r"feedrig-fw \(pid \d+\) exited with status 2(.|\n)*kp: out of range"):
+        LcmLink(resolve_rig("paper-rigid"), drive_params=bad_params)
+    # a rig file neither process could load is refused before any starts, naming the file
     bad = tmp_path / "bad.toml"
     bad.write_text('schema = "feedrig-rig"\nversion = 1\nname = "bad"\n[motor]\nresistance_ohm = -1\n')
-    with pytest.raises(LinkError, match=r"feedrig-fw \(pid \d+\) exited with status 2"):
+    with pytest.raises(RigFileError, match=r"bad.toml"):
         LcmLink(bad)
 
 

@@ -325,7 +325,7 @@ def test_can_link_sdo_timeout_defaults_to_timeout_s(monkeypatch: pytest.MonkeyPa
 @pytest.mark.parametrize("value", ["0", "600001", "-5", "nan", "5s"])
 def test_fw_sdo_timeout_option_range(value: str) -> None:
     fw = can_link.program("feedrig-fw")
-    p = subprocess.run([str(fw), "--link", "can", "--rig", str(resolve_rig("paper-rigid")), "--can-if", "nonexistent0",
+    p = subprocess.run([str(fw), "--link", "can", "--can-if", "nonexistent0",  # the drive takes no rig file
                         "--sdo-timeout-ms", value], capture_output=True, text=True, timeout=30)
     assert p.returncode == 2
     assert p.stderr.strip() == f"feedrig-fw: --sdo-timeout-ms: must be a number in [1, 600000] (got '{value}')"
@@ -336,7 +336,7 @@ def test_fw_sdo_timeout_option_documented_and_plant_refuses_it() -> None:
     h = subprocess.run([str(fw), "--link", "can", "--help"], capture_output=True, text=True, timeout=30)
     assert h.returncode == 0 and "--sdo-timeout-ms MS" in h.stdout and "default 5000" in h.stdout
     # a good value is accepted: the program goes on to the (missing) interface
-    ok = subprocess.run([str(fw), "--link", "can", "--rig", str(resolve_rig("paper-rigid")), "--can-if", "nonexistent0",
+    ok = subprocess.run([str(fw), "--link", "can", "--can-if", "nonexistent0",
                          "--sdo-timeout-ms", "250"], capture_output=True, text=True, timeout=30)
     assert ok.returncode == 3 and "--sdo-timeout-ms" not in ok.stderr
     plant = can_link.program("feedrig-plant")

@@ -87,7 +87,7 @@ def derive_drive_params(rig_path: Path, out: Path) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         _native.write_drive_params(str(rig_path), str(out))
     except _native.RigFileError as e:
-        raise RigFileError(str(e)) from None
+        raise RigFileError(f"rig: {rig_path}: {e}") from None
     except (OSError, RuntimeError) as e:
         raise LinkError(f"the drive's parameter file {out}: {e}") from None
 
