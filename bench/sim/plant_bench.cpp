@@ -102,6 +102,27 @@ int main(int argc, char** argv) {
     std::printf("# realistic rig (friction, ripple, dead time, noise, quantisation)\n");
     std::printf("plant_ns_per_tick_realistic modes=%d %.1f\n", kModes,
                 median_ns(real.plant_config(), reps, ticks));
+    // A/B of the guide law: the same rig with the Karnopp Coulomb law instead
+    // of LuGre (issue 16), and the LuGre solve's mean Newton iterations
+    if (real.friction.model == FrictionModel::kLuGre) {
+      PlantConfig coul = real.plant_config();
+      coul.friction.model = FrictionModel::kCoulomb;
+      std::printf("plant_ns_per_tick_realistic_coulomb modes=%d %.1f\n", kModes, median_ns(coul, reps, ticks));
+      Plant p(real.plant_config());
+      fr_actuation_t a{};
+      a.enable = 1;
+      long iters = 0;
+      const long n = std::min(ticks, 200000L);
+      for (long k = 0; k < n; ++k) {
+        const fr_sensors_t s = p.sense();
+        a.tick = s.tick;
+        a.voltage_cmd_v = ((k >> 9) & 1 ? 20.0 : -20.0) - 2000.0 * s.encoder_pos_m;
+        p.step(a);
+        iters += p.last_friction_iterations();
+      }
+      std::printf("# realistic: LuGre Newton iterations per tick, mean %.2f\n",
+                  static_cast<double>(iters) / static_cast<double>(n));
+    }
   }
   return 0;
 }

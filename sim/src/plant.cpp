@@ -232,6 +232,16 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   require(finite_nonneg(cfg_.friction.coulomb_n), "Coulomb friction must be finite and >= 0");
   require(finite_nonneg(cfg_.friction.viscous_n_s_per_m),
           "viscous friction must be finite and >= 0");
+  const FrictionConfig& fr = cfg_.friction;
+  lugre_ = fr.model == FrictionModel::kLuGre;
+  if (lugre_) {
+    require(finite_pos(fr.coulomb_n), "LuGre friction needs a Coulomb force > 0");
+    require(fr.static_n == 0.0 || (std::isfinite(fr.static_n) && fr.static_n >= fr.coulomb_n),
+            "LuGre static (break-away) force must be >= the Coulomb force (0 = equal)");
+    require(finite_pos(fr.stribeck_velocity_m_s), "LuGre Stribeck velocity must be finite and > 0");
+    require(finite_pos(fr.stiffness_n_per_m), "LuGre stiffness sigma0 must be finite and > 0");
+    require(finite_nonneg(fr.damping_n_s_per_m), "LuGre damping sigma1 must be finite and >= 0");
+  }
   require(finite_nonneg(cfg_.encoder.resolution_m), "encoder resolution must be finite and >= 0");
   require(finite_nonneg(cfg_.interferometer.resolution_m),
           "interferometer resolution must be finite and >= 0");
@@ -329,9 +339,24 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   cv_ad_off_ = (pg.transpose() * Eigen::MatrixXd(ad_off_).middleRows(iv, n_)).transpose();
   cv_bd_on_ = (pg.transpose() * Eigen::MatrixXd(bd_on_).middleRows(iv, n_)).transpose();
   cv_bd_off_ = (pg.transpose() * Eigen::MatrixXd(bd_off_).middleRows(iv, n_)).transpose();
-  coulomb_n_ = cfg_.friction.coulomb_n;
+  coulomb_n_ = lugre_ ? 0.0 : cfg_.friction.coulomb_n;
   require(coulomb_n_ == 0.0 || (cv_bd_on_[3] > 0.0 && cv_bd_off_[3] > 0.0),
           "Coulomb friction needs a guide point that moves with the rigid body");
+  phi_guide_ = pg;
+  if (lugre_) {
+    // Guide position at the end of a tick, for the LuGre solve.
+    cx_ad_on_ = (pg.transpose() * Eigen::MatrixXd(ad_on_).middleRows(iq, n_)).transpose();
+    cx_ad_off_ = (pg.transpose() * Eigen::MatrixXd(ad_off_).middleRows(iq, n_)).transpose();
+    cx_bd_on_ = (pg.transpose() * Eigen::MatrixXd(bd_on_).middleRows(iq, n_)).transpose();
+    cx_bd_off_ = (pg.transpose() * Eigen::MatrixXd(bd_off_).middleRows(iq, n_)).transpose();
+    require(cx_bd_on_[3] > 0.0 && cx_bd_off_[3] > 0.0,
+            "LuGre friction needs a guide point that moves with the rigid body");
+    lg_fc_ = fr.coulomb_n;
+    lg_fs_ = fr.static_n == 0.0 ? fr.coulomb_n : fr.static_n;
+    lg_vs_ = fr.stribeck_velocity_m_s;
+    lg_s0_ = fr.stiffness_n_per_m;
+    lg_s1_ = fr.damping_n_s_per_m;
+  }
 
   vbus_ = ps.bus_voltage_v;
   dead_time_gain_v_ = ps.dead_time_s > 0.0 ? vbus_ * ps.dead_time_s * ps.switching_hz : 0.0;
@@ -359,6 +384,8 @@ void Plant::reset(std::uint64_t seed) {
   ifm_countdown_ = ifm_div_;
   f_ext_ = 0.0;
   last_coulomb_n_ = 0.0;
+  lugre_z_ = 0.0;
+  lugre_iters_ = 0;
   tick_mismatches_ = 0;
   noise_.seed_with(seed);
   sample_interferometer();
@@ -406,13 +433,21 @@ void Plant::step(const fr_actuation_t& act) {
     const double v_free = cva.dot(x_) + cvb.head<3>().dot(u.head<3>());
     u[3] = std::clamp(-v_free / cvb[3], -coulomb_n_, coulomb_n_);
   }
+  if (lugre_) {
+    const StateVector& cxa = on ? cx_ad_on_ : cx_ad_off_;
+    const InputVector& cxb = on ? cx_bd_on_ : cx_bd_off_;
+    const double x_free = cxa.dot(x_) + cxb.head<3>().dot(u.head<3>());
+    const double x_start = dot_in_order(phi_guide_, x_.data(), n_);
+    const double v_start = dot_in_order(phi_guide_, x_.data() + n_, n_);
+    u[3] = -lugre_force(x_start, v_start, x_free, cxb[3]);
+  }
   last_coulomb_n_ = u[3];
 
   // no force input (no ripple or friction in the rig, no external force): the
   // kernel that reads the voltage alone, bit for bit what the full one gives
   // (see step_kernel). Chosen on the configuration, not on this tick's values,
   // so the branch does not flip between two large kernels in a moving rig.
-  const bool no_force = ripple_a_ <= 0.0 && coulomb_n_ <= 0.0 && f_ext_ == 0.0;
+  const bool no_force = ripple_a_ <= 0.0 && coulomb_n_ <= 0.0 && !lugre_ && f_ext_ == 0.0;
   const detail::StepKernel k = no_force ? kernel_v_ : kernel_all_;
   k((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
   if (no_lag_ && on) x_[ii + 1] = u[0];
@@ -423,6 +458,70 @@ void Plant::step(const fr_actuation_t& act) {
     ifm_countdown_ = ifm_div_;
     sample_interferometer();
   }
+}
+
+// The LuGre force F (on the guide, opposing the motion: the mechanics get -F)
+// held over this tick. With z_s the bristle deflection at the tick start and
+// dx the guide's travel over the tick, the LuGre bristle ODE along the path,
+// dz/dx = 1 - sigma0 sign(dx) z / g, is solved exactly for g held at the tick
+// start: z_e = z_ss + (z_s - z_ss) exp(-sigma0 |dx| / g), z_ss = sign(dx) g / sigma0.
+// The held force is the tick mean of sigma0 z (trapezoid) + sigma1 z':
+//   F = sigma0 (z_s + z_e) / 2 + sigma1 (z_e - z_s) / dt = sigma0 z_s + k1 (z_e - z_s),
+// and dx = x_free - bx F - x_start is the travel the ZOH gives with F held
+// (bx > 0: the guide's end position per unit force). h(F) = F - G(F) has
+// h' = 1 + k1 bx dz_e/ddx >= 1 (z_s is first clamped to |z| <= g / sigma0, the
+// LuGre invariant when g is constant; with a Stribeck drop of g it is the
+// instantaneous slip to the lower bound), so the root is unique and lies in
+// [sigma0 z_s - k1 (z_max + z_s), sigma0 z_s + k1 (z_max - z_s)]: Newton from the
+// last tick's force, bisecting whenever a step leaves the bracket.
+double Plant::lugre_force(double x_s, double v_s, double x_free, double bx) {
+  double g = lg_fc_;
+  if (lg_fs_ > lg_fc_) {
+    const double r = v_s / lg_vs_;
+    g += (lg_fs_ - lg_fc_) * std::exp(-r * r);
+  }
+  const double zmax = g / lg_s0_;
+  const double zs = std::clamp(lugre_z_, -zmax, zmax);
+  const double k1 = 0.5 * lg_s0_ + lg_s1_ / dt_;
+  const double base = lg_s0_ * zs;
+  double lo = base - k1 * (zmax + zs);
+  double hi = base + k1 * (zmax - zs);
+  const auto bristle = [&](double dx, double& dz) {  // z_e(dx) and dz_e/ddx
+    if (dx >= 0.0) {
+      const double e = std::exp(-dx / zmax);
+      dz = (1.0 - zs / zmax) * e;
+      return zmax + (zs - zmax) * e;
+    }
+    const double e = std::exp(dx / zmax);
+    dz = (1.0 + zs / zmax) * e;
+    return -zmax + (zs + zmax) * e;
+  };
+  double f = std::clamp(-last_coulomb_n_, lo, hi);
+  double ze = zs;
+  int it = 0;
+  for (; it < 100; ++it) {
+    double dz = 0.0;
+    ze = bristle(x_free - bx * f - x_s, dz);
+    const double h = f - base - k1 * (ze - zs);
+    if (h == 0.0) break;
+    if (h > 0.0) {
+      hi = f;
+    } else {
+      lo = f;
+    }
+    double fn = f - h / (1.0 + k1 * bx * dz);
+    if (!(fn > lo && fn < hi)) fn = 0.5 * (lo + hi);
+    const bool done = std::abs(fn - f) <= 1e-13 * g || hi - lo <= 1e-13 * g;
+    if (done) {  // z at the converged force to first order (the step is at round-off)
+      ze -= dz * bx * (fn - f);
+      f = fn;
+      break;
+    }
+    f = fn;
+  }
+  lugre_iters_ = it + 1;
+  lugre_z_ = ze;
+  return f;
 }
 
 double Plant::position_m(const std::string& point) const {

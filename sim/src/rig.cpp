@@ -263,9 +263,37 @@ Rig parse_rig(const std::string& text, const std::string& base_dir, const std::s
   }
   {
     Reader r(top.table("friction", false), "friction");
-    r.real("coulomb_n", rig.friction.coulomb_n, false, 0.0, 1e5);
-    r.real("viscous_n_s_m", rig.friction.viscous_n_s_per_m, false, 0.0, 1e6);
+    FrictionConfig& f = rig.friction;
+    std::string model = "coulomb";
+    r.string("model", model, false);
+    if (model == "coulomb") {
+      f.model = FrictionModel::kCoulomb;
+    } else if (model == "lugre") {
+      f.model = FrictionModel::kLuGre;
+    } else {
+      throw RigError("friction.model", "out of range: \"" + model + "\" not one of \"coulomb\", \"lugre\"");
+    }
+    const bool lugre = f.model == FrictionModel::kLuGre;
+    r.real("coulomb_n", f.coulomb_n, lugre, 0.0, 1e5, lugre);
+    r.real("viscous_n_s_m", f.viscous_n_s_per_m, false, 0.0, 1e6);
+    for (const char* k : {"static_n", "stribeck_velocity_m_s", "stiffness_n_m", "damping_n_s_m"}) {
+      if (!lugre && r.has(k)) {
+        throw RigError(std::string("friction.") + k, "only with friction.model = \"lugre\" (model is \"coulomb\")");
+      }
+    }
+    if (lugre) {
+      f.static_n = f.coulomb_n;
+      r.real("static_n", f.static_n, false, f.coulomb_n, 1e5);
+      r.real("stribeck_velocity_m_s", f.stribeck_velocity_m_s, false, 0.0, 10.0, true);
+      r.real("stiffness_n_m", f.stiffness_n_per_m, true, 0.0, 1e12, true);
+      r.real("damping_n_s_m", f.damping_n_s_per_m, false, 0.0, 1e7);
+    }
     r.reject_unknown();
+    if (lugre && rig.mechanics_kind == MechanicsKind::kFlexible && rig.flexible.guide_c_x_n_s_m != 0.0) {
+      throw RigError("mechanics.guide_joint.c_x_n_s_m",
+                     "must be 0 with friction.model = \"lugre\": the guides' X damping is then the "
+                     "pre-rolling damping friction.damping_n_s_m (a viscous C_x would act in gross sliding too)");
+    }
   }
   {
     Reader r(top.table("encoder", false), "encoder");

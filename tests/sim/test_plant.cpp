@@ -508,6 +508,12 @@ TEST_CASE("no heap allocation per tick", "[plant]") {
   c.interferometer.noise_sigma_m = 5e-9;
   c.interferometer.divider = 2;
   Plant p(c);
+  PlantConfig cl = c;
+  cl.friction.model = FrictionModel::kLuGre;
+  cl.friction.static_n = 25.0;
+  cl.friction.stiffness_n_per_m = 1e7;
+  cl.friction.damping_n_s_per_m = 3800.0;
+  Plant pl(cl);
   double sink = 0;
   const long before = g_allocations.load();
   for (long k = 0; k < 20000; ++k) {
@@ -516,6 +522,13 @@ TEST_CASE("no heap allocation per tick", "[plant]") {
     p.set_external_force_n(k % 3000 < 1500 ? 0.0 : 50.0);
     p.step(act(p, test_voltage(k), (k / 5000) % 2 ? 0 : 1));
   }
+  // the LuGre guide (its Newton solve and bristle state) allocates nothing either
+  for (long k = 0; k < 20000; ++k) {
+    sink += pl.sense().encoder_pos_m;
+    pl.set_external_force_n(k % 3000 < 1500 ? 0.0 : 50.0);
+    pl.step(act(pl, test_voltage(k), (k / 5000) % 2 ? 0 : 1));
+  }
+  sink += pl.friction_state_m();
   const long after = g_allocations.load();
   CHECK(after == before);
   CHECK(std::isfinite(sink));

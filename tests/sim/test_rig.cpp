@@ -206,6 +206,32 @@ TEST_CASE("rig errors name the key", "[rig]") {
                          "model = \"flexible\"\n[mechanics.payload]\nmass_kg = 3")) ==
           "mechanics.payload.mass_kg");
   }
+  SECTION("friction model keys: inconsistent mixes are refused with the key named") {
+    const std::string lugre = "[friction]\nmodel = \"lugre\"\ncoulomb_n = 20\nstiffness_n_m = 1e7\n";
+    CHECK(error_key(kMinimal + lugre) == "<no error>");
+    CHECK(error_key(kMinimal + "[friction]\nmodel = \"dahl\"\n", &msg) == "friction.model");
+    CHECK_THAT(msg, Catch::Contains("\"lugre\""));
+    CHECK(error_key(kMinimal + "[friction]\ncoulomb_n = 20\nstiffness_n_m = 1e7\n", &msg) ==
+          "friction.stiffness_n_m");  // a LuGre key under the Coulomb model
+    CHECK_THAT(msg, Catch::Contains("only with friction.model = \"lugre\""));
+    CHECK(error_key(kMinimal + "[friction]\ndamping_n_s_m = 100\n") == "friction.damping_n_s_m");
+    CHECK(error_key(kMinimal + "[friction]\nmodel = \"lugre\"\ncoulomb_n = 20\n") == "friction.stiffness_n_m");
+    CHECK(error_key(kMinimal + "[friction]\nmodel = \"lugre\"\nstiffness_n_m = 1e7\n") == "friction.coulomb_n");
+    CHECK(error_key(kMinimal + lugre + "static_n = 10\n", &msg) == "friction.static_n");  // below F_c
+    CHECK(error_key(kMinimal + lugre + "stribeck_velocity_m_s = 0\n") == "friction.stribeck_velocity_m_s");
+    // the flexible guide's viscous C_x would drag in gross sliding beside LuGre
+    const std::string flex = with(kMinimal, "model = \"rigid\"\nmass_kg = 14.9", "model = \"flexible\"");
+    CHECK(error_key(flex + lugre, &msg) == "mechanics.guide_joint.c_x_n_s_m");
+    CHECK_THAT(msg, Catch::Contains("friction.damping_n_s_m"));
+    const std::string flex0 = with(flex, "model = \"flexible\"", "model = \"flexible\"\n[mechanics.guide_joint]\nc_x_n_s_m = 0");
+    CHECK(error_key(flex0 + lugre) == "<no error>");
+    const Rig r = parse_rig(kMinimal + lugre, ".", "t.toml");
+    CHECK(r.friction.model == FrictionModel::kLuGre);
+    CHECK(r.friction.static_n == 20.0);  // default: F_s = F_c
+    CHECK(r.friction.stribeck_velocity_m_s == 1e-3);
+    CHECK(r.friction.damping_n_s_per_m == 0.0);
+    CHECK(parse_rig(kMinimal, ".", "t.toml").friction.model == FrictionModel::kCoulomb);  // the default
+  }
   SECTION("bad TOML, missing files") {
     CHECK(error_key(kMinimal + "[[[", &msg).empty());
     CHECK_THAT(msg, Catch::Contains("line"));

@@ -19,6 +19,17 @@
 //   * thrust/detent ripple F_ripple = A sin(2 pi x_motor / pole_pitch + phase)
 //     from the motor position at the tick start (independent of current, so
 //     it also acts with the stage disabled, as detent force does);
+//   * friction.model = kLuGre instead: the LuGre force
+//       F_f = sigma0 z + sigma1 z' ,  z' = v - sigma0 |v| z / g(v),
+//       g(v) = F_c + (F_s - F_c) exp(-(v / v_s)^2)
+//     at the guide point (sigma2 v is the viscous part, inside the exact ZOH);
+//     integrated per tick along the guide's path (z relaxes exponentially in
+//     the distance travelled, exact for a constant g) with the held force
+//     solved implicitly: it is the mean of sigma0 z over the tick (trapezoid)
+//     plus sigma1 (z_end - z_start) / dt, with z_end depending on the guide
+//     position at the tick end, which itself depends on the held force (an
+//     affine map from the ZOH matrices). The scalar equation is monotone (one
+//     root), solved by safeguarded Newton to round-off. See docs/mechanics.md.
 //   * Coulomb friction at the guide point, regularised as a discrete-time
 //     Karnopp stick: the held friction force is the one that would bring the
 //     guide velocity to exactly zero at the end of the tick, saturated at
@@ -95,9 +106,20 @@ struct PowerStageConfig {
   double dead_time_band_a = 0.1;           // current band of the dead-time sign, > 0
 };
 
+enum class FrictionModel {
+  kCoulomb,  // discrete-time Karnopp stick + viscous (the default; no pre-rolling)
+  kLuGre,    // LuGre (Canudas de Wit et al. 1995): pre-rolling spring/damper giving way to sliding
+};
+
 struct FrictionConfig {
-  double coulomb_n = 0.0;                  // F_c at the "guide" point, >= 0
-  double viscous_n_s_per_m = 0.0;          // c_v at the "guide" point, >= 0
+  FrictionModel model = FrictionModel::kCoulomb;
+  double coulomb_n = 0.0;                  // F_c at the "guide" point, >= 0 (LuGre: > 0)
+  double viscous_n_s_per_m = 0.0;          // c_v (LuGre sigma_2) at the "guide" point, >= 0
+  // LuGre only (ignored by kCoulomb):
+  double static_n = 0.0;                   // F_s >= F_c (break-away); 0 = F_c (no Stribeck)
+  double stribeck_velocity_m_s = 1e-3;     // v_s > 0
+  double stiffness_n_per_m = 0.0;          // sigma_0 > 0, pre-rolling (bristle) stiffness
+  double damping_n_s_per_m = 0.0;          // sigma_1 >= 0, pre-rolling (bristle) damping
 };
 
 struct EncoderConfig {
@@ -180,8 +202,13 @@ class Plant {
   double inverter_voltage_v() const { return x_[2 * n_ + 1]; }
   // Kinetic + strain energy of the mechanics [J] (mass-normalised modes).
   double mechanical_energy_j() const;
-  // Friction force applied over the last step at the guide [N] (Coulomb part).
+  // Friction force applied over the last step at the guide [N] (Coulomb or LuGre
+  // part, as the force on the mechanics: opposing the motion is negative).
   double last_coulomb_force_n() const { return last_coulomb_n_; }
+  // LuGre bristle deflection z [m] (0 for the Coulomb model).
+  double friction_state_m() const { return lugre_z_; }
+  // Newton iterations of the last LuGre solve (0 for the Coulomb model).
+  int last_friction_iterations() const { return lugre_iters_; }
   // Number of step() calls whose actuation.tick did not equal tick().
   std::uint64_t tick_mismatches() const { return tick_mismatches_; }
 
@@ -218,6 +245,17 @@ class Plant {
   // Guide velocity at the end of a tick = cv_ad . x + cv_bd . u (per system).
   StateVector cv_ad_on_, cv_ad_off_;
   InputVector cv_bd_on_, cv_bd_off_;
+  // Guide position at the end of a tick = cx_ad . x + cx_bd . u (LuGre).
+  StateVector cx_ad_on_, cx_ad_off_;
+  InputVector cx_bd_on_, cx_bd_off_;
+  ModeVector phi_guide_;
+  // LuGre parameters and state
+  bool lugre_ = false;
+  double lg_fc_ = 0.0, lg_fs_ = 0.0, lg_vs_ = 1.0, lg_s0_ = 0.0, lg_s1_ = 0.0;
+  double lugre_z_ = 0.0;
+  int lugre_iters_ = 0;
+  // The held LuGre force for the tick: solves F = G(x_end(F)) (see plant.cpp).
+  double lugre_force(double x_start, double v_start, double x_free, double bx);
 
   ModeVector phi_motor_, phi_encoder_, phi_mirror_;
   std::map<std::string, ModeVector> shapes_;
