@@ -14,6 +14,7 @@
 #include "drive_service.hpp"
 #include "feedrig/sim/joint_id.hpp"
 #include "feedrig/sim/mechanics.hpp"
+#include "feedrig/sim/modal_analysis.hpp"
 #include "feedrig/sim/modal_io.hpp"
 #include "feedrig/sim/rig.hpp"
 #include "linked_rig.hpp"
@@ -85,6 +86,41 @@ feedrig::sim::Rig load(const std::string& path, std::optional<double> payload_kg
   feedrig::sim::Rig rig = feedrig::sim::load_rig(path);
   if (payload_kg) rig = rig.with_payload(*payload_kg);
   return rig;
+}
+
+// The linear terms at the guide point for a linearisation of the rig's guide
+// friction: "sliding" (gross sliding: the viscous part only; Coulomb/LuGre
+// contribute no slope), "pre-rolling" (LuGre only: + sigma0 and sigma1).
+feedrig::sim::GuideLinearisation guide_linearisation(const feedrig::sim::Rig& rig, const std::string& which) {
+  feedrig::sim::GuideLinearisation g;
+  g.damping_n_s_per_m = rig.friction.viscous_n_s_per_m;
+  if (which == "pre-rolling") {
+    if (rig.friction.model != feedrig::sim::FrictionModel::kLuGre) {
+      throw feedrig::sim::RigError("friction.model", "a pre-rolling linearisation needs friction.model = \"lugre\"");
+    }
+    g.stiffness_n_per_m = rig.friction.stiffness_n_per_m;
+    g.damping_n_s_per_m += rig.friction.damping_n_s_per_m;
+  } else if (which != "sliding") {
+    throw std::invalid_argument("linearisation must be \"sliding\" or \"pre-rolling\"");
+  }
+  return g;
+}
+
+py::list complex_mode_list(const feedrig::sim::ModalModel& m, const feedrig::sim::GuideLinearisation& g) {
+  py::list out;
+  for (const auto& c : feedrig::sim::complex_modes(m, g)) {
+    py::dict d;
+    d["kind"] = feedrig::sim::pole_kind_name(c.kind);
+    d["real_1_s"] = c.real_1_s;
+    d["imag_rad_s"] = c.imag_rad_s;
+    d["damped_frequency_hz"] = c.damped_hz;
+    d["natural_frequency_hz"] = c.natural_hz;
+    d["damping_ratio"] = c.damping_ratio;
+    d["time_constant_s"] = c.time_constant_s;
+    d["multiplicity"] = c.multiplicity;
+    out.append(d);
+  }
+  return out;
 }
 
 const char* trace_state_name(fr_trace_state_t s) {
@@ -197,6 +233,21 @@ PYBIND11_MODULE(_native, m) {
   m.def("rig_modes", [](const std::string& path, std::optional<double> payload_kg) {
     return mode_list(load(path, payload_kg).build_modal_model());
   }, py::arg("path"), py::arg("payload_kg") = py::none());
+  m.def("rig_complex_modes", [](const std::string& path, std::optional<double> payload_kg,
+                                const std::string& linearisation) {
+    const feedrig::sim::Rig rig = load(path, payload_kg);
+    return complex_mode_list(rig.build_modal_model(), guide_linearisation(rig, linearisation));
+  }, py::arg("path"), py::arg("payload_kg") = py::none(), py::arg("linearisation") = "sliding");
+  m.def("rig_state_matrix", [](const std::string& path, std::optional<double> payload_kg,
+                               const std::string& linearisation) {
+    const feedrig::sim::Rig rig = load(path, payload_kg);
+    const Eigen::MatrixXd a = feedrig::sim::damped_state_matrix(rig.build_modal_model(),
+                                                                 guide_linearisation(rig, linearisation));
+    py::array_t<double> out({static_cast<py::ssize_t>(a.rows()), static_cast<py::ssize_t>(a.cols())});
+    for (Eigen::Index r = 0; r < a.rows(); ++r)
+      for (Eigen::Index c = 0; c < a.cols(); ++c) out.mutable_at(r, c) = a(r, c);
+    return out;
+  }, py::arg("path"), py::arg("payload_kg") = py::none(), py::arg("linearisation") = "sliding");
   m.def("export_modal", [](const std::string& path, std::optional<double> payload_kg, const std::string& out) {
     feedrig::sim::write_modal_file(load(path, payload_kg).build_modal_model(), out);
   }, py::arg("path"), py::arg("payload_kg"), py::arg("out"));

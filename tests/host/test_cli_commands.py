@@ -135,12 +135,22 @@ def test_modal_out_writes_json_csv_and_the_export(tmp_path: Path, capsys: pytest
     assert json.loads((out / "modes.json").read_text()) == obj
     with (out / "modes.csv").open() as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["mode", "frequency_hz", "damping_ratio", "modal_mass_kg", "participation_encoder",
+    # the undamped modes carry no damping ratio (issue 16: the damping is not proportional)
+    assert rows[0] == ["mode", "undamped_frequency_hz", "modal_mass_kg", "participation_encoder",
                        "participation_mirror"]
     assert len(rows) == 1 + len(obj["modes"])
+    keys = ["frequency_hz", "modal_mass_kg", "participation_encoder", "participation_mirror"]
     for i, (row, m) in enumerate(zip(rows[1:], obj["modes"])):
         assert int(row[0]) == i
-        assert [float(x) for x in row[1:]] == [m[k] for k in rows[0][1:]]  # the same values, bit for bit
+        assert [float(x) for x in row[1:]] == [m[k] for k in keys]  # the same values, bit for bit
+    with (out / "complex_modes.csv").open() as f:
+        crows = list(csv.reader(f))
+    assert crows[0][:2] == ["mode", "kind"] and "damping_ratio" in crows[0]
+    assert len(crows) == 1 + len(obj["complex_modes"])
+    zi = crows[0].index("damping_ratio")
+    for row, c in zip(crows[1:], obj["complex_modes"]):
+        if c["kind"] == "oscillatory":
+            assert float(row[zi]) == c["damping_ratio"]
     run = json.loads((out / "run.json").read_text())
     assert run["arguments"]["command"] == "modal" and run["arguments"]["load_kg"] == 10.0
     assert run["rig_metadata"]["name"] == "paper-flexible" and run["rig_metadata"]["payload_kg"] == 10.0
