@@ -28,12 +28,16 @@ endif()
 include(cmake/FeedrigWarnings.cmake)
 include(cmake/FeedrigTickLto.cmake)
 
+# The native layers, arrows one way (docs/architecture.md): transport <- firmware,
+# transport <- sim, and linked (the in-process rig) <- firmware + sim.
 add_subdirectory(lcm_types)
+add_subdirectory(transport)
 add_subdirectory(firmware)
 if(FEEDRIG_TARGET)
   include(cmake/FeedrigTarget.cmake)  # after firmware/: it cross-builds that library's sources
 endif()
 add_subdirectory(sim)
+add_subdirectory(linked)
 if(FEEDRIG_PYTHON)
   add_subdirectory(host/native)
 endif()

@@ -8,15 +8,18 @@
 
 #include <cmath>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "drive_service.hpp"
 #include "feedrig/sim/joint_id.hpp"
 #include "feedrig/sim/mechanics.hpp"
+#include "feedrig/sim/modal_analysis.hpp"
 #include "feedrig/sim/modal_io.hpp"
 #include "feedrig/sim/rig.hpp"
 #include "linked_rig.hpp"
+#include "param_store.hpp"
 
 namespace py = pybind11;
 using feedrig::LinkedRig;
@@ -85,6 +88,41 @@ feedrig::sim::Rig load(const std::string& path, std::optional<double> payload_kg
   feedrig::sim::Rig rig = feedrig::sim::load_rig(path);
   if (payload_kg) rig = rig.with_payload(*payload_kg);
   return rig;
+}
+
+// The linear terms at the guide point for a linearisation of the rig's guide
+// friction: "sliding" (gross sliding: the viscous part only; Coulomb/LuGre
+// contribute no slope), "pre-rolling" (LuGre only: + sigma0 and sigma1).
+feedrig::sim::GuideLinearisation guide_linearisation(const feedrig::sim::Rig& rig, const std::string& which) {
+  feedrig::sim::GuideLinearisation g;
+  g.damping_n_s_per_m = rig.friction.viscous_n_s_per_m;
+  if (which == "pre-rolling") {
+    if (rig.friction.model != feedrig::sim::FrictionModel::kLuGre) {
+      throw feedrig::sim::RigError("friction.model", "a pre-rolling linearisation needs friction.model = \"lugre\"");
+    }
+    g.stiffness_n_per_m = rig.friction.stiffness_n_per_m;
+    g.damping_n_s_per_m += rig.friction.damping_n_s_per_m;
+  } else if (which != "sliding") {
+    throw std::invalid_argument("linearisation must be \"sliding\" or \"pre-rolling\"");
+  }
+  return g;
+}
+
+py::list complex_mode_list(const feedrig::sim::ModalModel& m, const feedrig::sim::GuideLinearisation& g) {
+  py::list out;
+  for (const auto& c : feedrig::sim::complex_modes(m, g)) {
+    py::dict d;
+    d["kind"] = feedrig::sim::pole_kind_name(c.kind);
+    d["real_1_s"] = c.real_1_s;
+    d["imag_rad_s"] = c.imag_rad_s;
+    d["damped_frequency_hz"] = c.damped_hz;
+    d["natural_frequency_hz"] = c.natural_hz;
+    d["damping_ratio"] = c.damping_ratio;
+    d["time_constant_s"] = c.time_constant_s;
+    d["multiplicity"] = c.multiplicity;
+    out.append(d);
+  }
+  return out;
 }
 
 const char* trace_state_name(fr_trace_state_t s) {
@@ -165,6 +203,7 @@ PYBIND11_MODULE(_native, m) {
   m.attr("TRACE_CAPACITY") = FR_TRACE_CAPACITY;
   m.attr("TRACE_MAX_CHANNELS") = FR_TRACE_MAX_CHANNELS;
   py::register_exception<feedrig::sim::RigError>(m, "RigFileError", PyExc_ValueError);
+  py::register_exception<feedrig::port::ParamFileError>(m, "DriveParamsError", PyExc_ValueError);
 
   m.def("param_table", []() {
     py::list out;
@@ -197,6 +236,21 @@ PYBIND11_MODULE(_native, m) {
   m.def("rig_modes", [](const std::string& path, std::optional<double> payload_kg) {
     return mode_list(load(path, payload_kg).build_modal_model());
   }, py::arg("path"), py::arg("payload_kg") = py::none());
+  m.def("rig_complex_modes", [](const std::string& path, std::optional<double> payload_kg,
+                                const std::string& linearisation) {
+    const feedrig::sim::Rig rig = load(path, payload_kg);
+    return complex_mode_list(rig.build_modal_model(), guide_linearisation(rig, linearisation));
+  }, py::arg("path"), py::arg("payload_kg") = py::none(), py::arg("linearisation") = "sliding");
+  m.def("rig_state_matrix", [](const std::string& path, std::optional<double> payload_kg,
+                               const std::string& linearisation) {
+    const feedrig::sim::Rig rig = load(path, payload_kg);
+    const Eigen::MatrixXd a = feedrig::sim::damped_state_matrix(rig.build_modal_model(),
+                                                                 guide_linearisation(rig, linearisation));
+    py::array_t<double> out({static_cast<py::ssize_t>(a.rows()), static_cast<py::ssize_t>(a.cols())});
+    for (Eigen::Index r = 0; r < a.rows(); ++r)
+      for (Eigen::Index c = 0; c < a.cols(); ++c) out.mutable_at(r, c) = a(r, c);
+    return out;
+  }, py::arg("path"), py::arg("payload_kg") = py::none(), py::arg("linearisation") = "sliding");
   m.def("export_modal", [](const std::string& path, std::optional<double> payload_kg, const std::string& out) {
     feedrig::sim::write_modal_file(load(path, payload_kg).build_modal_model(), out);
   }, py::arg("path"), py::arg("payload_kg"), py::arg("out"));
@@ -222,6 +276,25 @@ PYBIND11_MODULE(_native, m) {
   m.def("check_drive_params", [](const std::string& path) {
     feedrig::drive_params_for_rig(feedrig::sim::load_rig(path));
   });
+  // The drive's parameter file for a rig (what `feedrig rig up` gives the drive):
+  // the rig's [drive] section over the firmware defaults, tick_s = 1 / tick_hz.
+  m.def("write_drive_params", [](const std::string& rig_path, const std::string& out) {
+    const feedrig::sim::Rig rig = feedrig::sim::load_rig(rig_path);
+    const fr_params_t p = feedrig::drive_params_for_rig(rig);
+    const feedrig::port::Refusal r = feedrig::port::store_param_file(
+        out, p,
+        "derived from the rig file " + rig.path + " (rig " + rig.name +
+            "): its [drive] section over the firmware defaults, tick_s = 1 / tick_hz");
+    if (!r.ok()) throw std::runtime_error(r.reason);
+  }, py::arg("rig_path"), py::arg("out"));
+  // A drive parameter file as {name: value} (every parameter; DriveParamsError when refused).
+  m.def("read_drive_params", [](const std::string& path) {
+    const fr_params_t p = feedrig::port::load_param_file(path);
+    py::dict d;
+    const fr_param_desc_t* t = fr_param_table();
+    for (int i = 0; i < FR_PARAM_COUNT; ++i) d[t[i].name] = fr_param_get(&p, &t[i]);
+    return d;
+  }, py::arg("path"));
 
   py::class_<LinkedRig>(m, "LinkedRig")
       .def(py::init([](const std::string& path, std::optional<double> payload_kg, std::uint64_t seed) {
