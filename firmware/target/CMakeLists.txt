@@ -31,7 +31,9 @@ include(${FEEDRIG_SOURCE_DIR}/cmake/FeedrigWarnings.cmake)
 
 # The core, with the host's flags: C11, -O2, the firmware warning set as errors.
 add_library(feedrig_firmware STATIC ${FEEDRIG_FIRMWARE_SOURCES})
-target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include)
+# fr_io.h, the per-tick contract with the power stage, is the transport layer's
+target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include
+                           ${FEEDRIG_SOURCE_DIR}/transport/include)
 feedrig_firmware_warnings(feedrig_firmware)
 # -fcallgraph-info=su: each object's call graph with stack frames (the size report
 # takes the tick's worst-case stack from it)
@@ -68,7 +70,8 @@ target_link_options(footprint PRIVATE --specs=nosys.specs)
 
 # sizeof(fr_axis_t) and its trace buffer on this ABI, for the size report.
 add_library(ram_probe OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/ram_probe.c)
-target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include)
+target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include
+                           ${FEEDRIG_SOURCE_DIR}/transport/include)
 feedrig_firmware_warnings(ram_probe)
 
 # Where the size report finds what it reads (no paths to guess).
