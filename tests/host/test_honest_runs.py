@@ -201,7 +201,8 @@ def test_not_reached_says_so(capsys: pytest.CaptureFixture[str]) -> None:
     rc, text, _ = cli(capsys, "step", "--rig", "paper-rigid", "--gains", slow)
     assert rc == 0
     assert "not settled" in text and "rise not reached" in text
-    assert "0.09995" not in text.split("overshoot")[0].replace("(outside 2 % at the end, 0.09995 s)", "")
+    settling_line = next(line for line in text.splitlines() if line.startswith("settling time"))
+    assert settling_line.split()[4:6] == ["not", "settled"] and "at the end of the 0.09995 s test" in settling_line
     rise_line = next(line for line in text.splitlines() if line.startswith("rise time"))
     assert "0.09995" not in rise_line
 

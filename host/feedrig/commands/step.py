@@ -50,7 +50,7 @@ def step_text(rep: dict[str, Any]) -> str:
     elif faulted:
         settling = ("settling time (2 %)", "not settled", f"(faulted at {rep['fault_time_s']:.6g} s)")
     else:
-        settling = ("settling time (2 %)", "not settled", f"(outside 2 % at the end, {rep['settling_time_s']:.6g} s)")
+        settling = ("settling time (2 %)", "not settled", f"(outside the 2 % band at the end of the {rep['settling_time_s']:.6g} s test)")
     rise: tuple[str, Any, str] = (("rise time (10-90 %)", rep["rise_time_s"], "s") if rep["rise_reached"]
                                   else ("rise time (10-90 %)", "rise not reached", ""))
     rows = [settling, ("overshoot", rep["overshoot_pct"], "%"), rise,
