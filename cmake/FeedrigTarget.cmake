@@ -41,8 +41,39 @@ foreach(_s IN LISTS _fw_sources)
   list(APPEND FEEDRIG_TARGET_FIRMWARE_SOURCES ${_abs})
 endforeach()
 string(REPLACE ";" "|" _fw_sources_arg "${FEEDRIG_TARGET_FIRMWARE_SOURCES}")
+# ... and its include folders, its own and those of the libraries it links
+# publicly (feedrig_io: fr_io.h in transport/include).
+set(FEEDRIG_TARGET_FIRMWARE_INCLUDES "")
+set(_pending feedrig_firmware)
+set(_visited "")
+while(_pending)
+  list(POP_FRONT _pending _t)
+  if(NOT TARGET ${_t} OR _t IN_LIST _visited)
+    continue()
+  endif()
+  list(APPEND _visited ${_t})
+  get_target_property(_inc ${_t} INTERFACE_INCLUDE_DIRECTORIES)
+  if(_inc)
+    list(APPEND FEEDRIG_TARGET_FIRMWARE_INCLUDES ${_inc})
+  endif()
+  get_target_property(_libs ${_t} INTERFACE_LINK_LIBRARIES)
+  if(_libs)
+    list(APPEND _pending ${_libs})
+  endif()
+endwhile()
+list(REMOVE_DUPLICATES FEEDRIG_TARGET_FIRMWARE_INCLUDES)
+string(REPLACE ";" "|" _fw_includes_arg "${FEEDRIG_TARGET_FIRMWARE_INCLUDES}")
 
 set(FEEDRIG_TARGET_DIR ${CMAKE_BINARY_DIR}/target)
+# CMake reads a toolchain file on a build folder's first configure only: when
+# FEEDRIG_TARGET_CPU changes, start the target build afresh.
+if(EXISTS ${FEEDRIG_TARGET_DIR}/CMakeCache.txt)
+  file(STRINGS ${FEEDRIG_TARGET_DIR}/CMakeCache.txt _old_toolchain REGEX "^CMAKE_TOOLCHAIN_FILE:")
+  if(NOT _old_toolchain MATCHES "=${FEEDRIG_TARGET_TOOLCHAIN}$")
+    message(STATUS "target build: toolchain now ${FEEDRIG_TARGET_CPU}, clearing ${FEEDRIG_TARGET_DIR}")
+    file(REMOVE_RECURSE ${FEEDRIG_TARGET_DIR})
+  endif()
+endif()
 set(_launcher "")
 if(CMAKE_C_COMPILER_LAUNCHER)
   set(_launcher -DCMAKE_C_COMPILER_LAUNCHER=${CMAKE_C_COMPILER_LAUNCHER})
@@ -56,6 +87,7 @@ ExternalProject_Add(feedrig_target
              -DCMAKE_BUILD_TYPE=Release
              -DFEEDRIG_SOURCE_DIR=${PROJECT_SOURCE_DIR}
              -DFEEDRIG_FIRMWARE_SOURCES=${_fw_sources_arg}
+             -DFEEDRIG_FIRMWARE_INCLUDES=${_fw_includes_arg}
              -DFEEDRIG_QEMU_MACHINE=${FEEDRIG_TARGET_QEMU_MACHINE}
              ${_launcher}
   BUILD_COMMAND ${CMAKE_COMMAND} --build . -j 2
@@ -66,6 +98,7 @@ ExternalProject_Add(feedrig_target
 # Rebuild when any input changes (not on every build: a build with nothing to do stays silent).
 file(GLOB_RECURSE _target_inputs CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/firmware/include/*.h
+  ${PROJECT_SOURCE_DIR}/transport/include/*.h
   ${PROJECT_SOURCE_DIR}/firmware/target/*
   ${PROJECT_SOURCE_DIR}/tests/target/*.c ${PROJECT_SOURCE_DIR}/tests/target/*.h
   ${PROJECT_SOURCE_DIR}/bench/target/*.c

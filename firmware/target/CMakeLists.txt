@@ -16,6 +16,10 @@ set(FEEDRIG_SOURCE_DIR ${_top} CACHE PATH "The feedrig checkout")
 if(NOT FEEDRIG_FIRMWARE_SOURCES)
   file(GLOB FEEDRIG_FIRMWARE_SOURCES CONFIGURE_DEPENDS ${FEEDRIG_SOURCE_DIR}/firmware/src/*.c)
 endif()
+# Its include folders likewise (the core's own, and transport/include: fr_io.h).
+if(NOT FEEDRIG_FIRMWARE_INCLUDES)
+  set(FEEDRIG_FIRMWARE_INCLUDES ${FEEDRIG_SOURCE_DIR}/firmware/include ${FEEDRIG_SOURCE_DIR}/transport/include)
+endif()
 set(FEEDRIG_QEMU_MACHINE mps2-an500 CACHE STRING "qemu machine the test programs run on (its core is the toolchain's)")
 set(FEEDRIG_BOARD_DIR ${CMAKE_CURRENT_SOURCE_DIR}/mps2-an500 CACHE PATH
     "Start-up and linker script of the test board (MPS2: AN385/AN386/AN500 share the memory map)")
@@ -31,13 +35,13 @@ include(${FEEDRIG_SOURCE_DIR}/cmake/FeedrigWarnings.cmake)
 
 # The core, with the host's flags: C11, -O2, the firmware warning set as errors.
 add_library(feedrig_firmware STATIC ${FEEDRIG_FIRMWARE_SOURCES})
-# fr_io.h, the per-tick contract with the power stage, is the transport layer's
-target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include
-                           ${FEEDRIG_SOURCE_DIR}/transport/include)
+target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_FIRMWARE_INCLUDES})
 feedrig_firmware_warnings(feedrig_firmware)
 # -fcallgraph-info=su: each object's call graph with stack frames (the size report
-# takes the tick's worst-case stack from it)
+# takes the tick's worst-case stack from it). Not through a compiler launcher:
+# ccache restores the object from its cache but not this side output.
 target_compile_options(feedrig_firmware PRIVATE -O2 -fcallgraph-info=su)
+set_target_properties(feedrig_firmware PROPERTIES C_COMPILER_LAUNCHER "")
 
 # Every program below links the same test-side code with the same warnings.
 function(feedrig_target_program name)
@@ -70,8 +74,7 @@ target_link_options(footprint PRIVATE --specs=nosys.specs)
 
 # sizeof(fr_axis_t) and its trace buffer on this ABI, for the size report.
 add_library(ram_probe OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/ram_probe.c)
-target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include
-                           ${FEEDRIG_SOURCE_DIR}/transport/include)
+target_include_directories(ram_probe PRIVATE ${FEEDRIG_FIRMWARE_INCLUDES})
 feedrig_firmware_warnings(ram_probe)
 
 # Where the size report finds what it reads (no paths to guess).
