@@ -1,4 +1,5 @@
-# The linked rig: firmware core + plant in one process.
+# The linked rig: firmware core + plant in one process, the one layer that
+# links both (docs/architecture.md, "Native layers").
 add_library(feedrig_linked STATIC linked_rig.cpp)
 target_include_directories(feedrig_linked PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(feedrig_linked PUBLIC feedrig_sim feedrig_port)

@@ -73,8 +73,11 @@ TEST_CASE("store: the running set, and reset node boots with it", "[canopen][sto
     CHECK(s.stored[0].watchdog_ticks == 7u);
     CHECK(s.stored[0].tick_s == c.boot_params.tick_s);
     REQUIRE(h.download_f64(0x2005, 0, 99.0) == 0);  // changed after the store, not stored
+    h.take(0x701);                                  // what was sent so far
     h.nmt(0x81, 1);
-    CHECK(h.take(0x701).size() == 1);  // boot-up
+    const auto boot = h.take(0x701);
+    REQUIRE(boot.size() == 1);
+    CHECK(boot[0].data[0] == 0x00);  // boot-up
     CHECK(h.upload_f64(0x2005, 0) == 150.5);
     CHECK(h.upload_f64(0x2001, 0) == 21.25);
     CHECK(h.upload_uint(0x2019, 0) == 7u);
