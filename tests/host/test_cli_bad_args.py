@@ -167,6 +167,7 @@ def test_bad_argument_from_a_shell(argv: list[str], opt: str, tmp_path: Path) ->
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # not even the run directory
 
 
+@pytest.mark.rig
 def test_an_existing_out_dir_and_a_plot_inside_a_new_out_dir_are_fine(tmp_path: Path,
                                                                        capsys: pytest.CaptureFixture[str]) -> None:
     """The checks refuse only what cannot be written: an --out DIR that exists (or can be made),

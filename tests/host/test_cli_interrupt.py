@@ -133,23 +133,31 @@ def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, si
     assert "nothing to resume" in capsys.readouterr().err
 
 
-def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("link", ["linked", pytest.param("lcm", marks=pytest.mark.lcm)])
+def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path, link: str) -> None:
     """A user's Ctrl-C (SIGINT to the process) in the middle of a tune with two worker
-    processes: exit 130, the folder consistent, no worker left."""
+    processes: exit 130, the folder consistent, no worker left -- over LCM, no firmware or
+    plant process of the workers' or this process's pairs left either."""
+    if link == "lcm":
+        from lcm_env import require_multicast
+
+        require_multicast()
     out = tmp_path / "run"
     env = {**os.environ, "FEEDRIG_RUN_DIR": str(tmp_path / "rundir")}
     p = subprocess.Popen([sys.executable, "-m", "feedrig", "tune", "--rig", "paper-rigid", "--population", "20",
                           "--generations", "400", "--duration", "0.05", "--workers", "2", "--no-progress",
-                          "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=tmp_path, env=env)
+                          "--link", link, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, cwd=tmp_path, env=env)
     try:
         log = out / "evaluations.jsonl"
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 40):
+        while (time.monotonic() < deadline and p.poll() is None
+               and (not log.exists() or len(log.read_text().splitlines()) < 40)):
             time.sleep(0.05)
-        assert log.exists(), p.stderr.read() if p.poll() is not None else "no evaluations"
+        assert p.poll() is None, f"the tune ended before the signal (status {p.returncode}): {p.stderr.read()}"
+        assert log.exists() and len(log.read_text().splitlines()) >= 40
         kids = _descendants(p.pid)
-        assert kids  # the worker
+        assert len(kids) >= (3 if link == "lcm" else 1)  # the worker (over LCM: and the pairs)
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=60)
     finally:
