@@ -73,7 +73,7 @@ def test_rigid_body_motion_hides_the_mode_unless_taken_out() -> None:
 @pytest.mark.parametrize("argv, needle", [
     (["--mass-kg", "1"], "exactly one of --frf"),
     (["--mass-kg", "1", "--rig", "paper-flexible"], "--band-hz: needed with --rig"),
-    (["--mass-kg", "0", "--rig", "paper-flexible", "--band-hz", "100,150"], "--mass-kg: must be finite and > 0"),
+    (["--mass-kg", "0", "--rig", "paper-flexible", "--band-hz", "100,150"], "--mass-kg: must be a finite number in (0, 1e+06] kg"),
     (["--mass-kg", "1", "--rig", "paper-flexible", "--band-hz", "150,100"], "--band-hz: needs 0 < F1 < F2"),
     (["--mass-kg", "1", "--rig", "paper-flexible", "--band-hz", "200,300"], "--band-hz 200,300: no resonance peak"),
     (["--mass-kg", "1", "--rig", "paper-flexible", "--band-hz", "100,150", "--at", "motor"],
