@@ -215,3 +215,43 @@ def test_interrupted_reproduce_keeps_the_finished_studies(tmp_path: Path) -> Non
     assert len(opt) == run["interrupted"]["optimiser_runs_finished"]
     assert (out / "fig16_step.png").is_file()
     assert not (out / "report.md").exists()  # no report of a study that did not end
+
+
+@pytest.mark.slow  # studies 1-3 run whole first
+def test_ctrl_c_ends_the_reproduce_worker_pool(tmp_path: Path) -> None:
+    """SIGINT from outside while study 4 runs on a pool of two worker processes: the pool is
+    ended at once (not after its queued runs), exit 130, the finished runs kept."""
+    out = tmp_path / "rep"
+    env = {**os.environ, "FEEDRIG_RUN_DIR": str(tmp_path / "rundir")}
+    p = subprocess.Popen([sys.executable, "-m", "feedrig", "reproduce", "--quick", "--seeds", "40", "--workers", "2",
+                          "--no-progress", "--out", str(out), "--json"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    try:
+        deadline = time.monotonic() + 240
+        kids: set[int] = set()
+        while time.monotonic() < deadline and p.poll() is None:
+            kids = _descendants(p.pid)
+            if len(kids) >= 2:  # the pool's workers are up: study 4 runs
+                break
+            time.sleep(0.1)
+        assert p.poll() is None and len(kids) >= 2, "study 4 did not start"
+        time.sleep(1.0)
+        kids = _descendants(p.pid)
+        p.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        stdout, stderr = p.communicate(timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, stderr
+    assert took < 30  # not the 200 queued runs
+    assert "Traceback" not in stderr
+    obj = _one_json(stdout)
+    assert obj["state"] == "interrupted" and obj["interrupted"]["studies_finished"] == ["step", "sine", "payload"]
+    deadline = time.monotonic() + 10
+    while [k for k in kids if _alive(k)] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [k for k in kids if _alive(k)]
+    runs = json.loads((out / "optimiser_runs.json").read_text())
+    assert len(runs) == obj["interrupted"]["optimiser_runs_finished"] < 200
