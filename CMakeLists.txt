@@ -5,6 +5,7 @@ option(FEEDRIG_TESTS "Build the Catch2 test suites" ON)
 option(FEEDRIG_SANITIZERS "Also build the firmware tests with AddressSanitizer and UBSan" ON)
 option(FEEDRIG_BENCH "Build the benchmark programs" ON)
 option(FEEDRIG_PYTHON "Build the Python binding of the linked rig" ON)
+option(FEEDRIG_TARGET "Cross-build the firmware core for a Cortex-M and test it under qemu (cmake/FeedrigTarget.cmake)" ON)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -27,9 +28,16 @@ endif()
 include(cmake/FeedrigWarnings.cmake)
 include(cmake/FeedrigTickLto.cmake)
 
+# The native layers, arrows one way (docs/architecture.md): transport <- firmware,
+# transport <- sim, and linked (the in-process rig) <- firmware + sim.
 add_subdirectory(lcm_types)
+add_subdirectory(transport)
 add_subdirectory(firmware)
+if(FEEDRIG_TARGET)
+  include(cmake/FeedrigTarget.cmake)  # after firmware/: it cross-builds that library's sources
+endif()
 add_subdirectory(sim)
+add_subdirectory(linked)
 if(FEEDRIG_PYTHON)
   add_subdirectory(host/native)
 endif()

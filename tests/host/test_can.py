@@ -310,7 +310,8 @@ def test_can_mode_option_is_checked(name: str) -> None:
     from feedrig.links.can_link import program
     from feedrig.rig import resolve_rig
 
-    p = subprocess.run([str(program(name)), "--link", "can", "--rig", str(resolve_rig("paper-rigid")),
+    config = [] if name == "feedrig-fw" else ["--rig", str(resolve_rig("paper-rigid"))]  # the drive: no rig file
+    p = subprocess.run([str(program(name)), "--link", "can", *config,
                         "--can-mode", "half"], capture_output=True, text=True, timeout=30)
     assert p.returncode == 2 and f"{name}: --can-mode: must be fd or classic (got 'half')" in p.stderr
     h = subprocess.run([str(program(name)), "--link", "can", "--help"], capture_output=True, text=True, timeout=30)
@@ -328,9 +329,8 @@ def test_fd_programs_refuse_a_classic_interface(classic_if: str) -> None:
     import subprocess
 
     from feedrig.links.can_link import program
-    from feedrig.rig import resolve_rig
 
-    p = subprocess.run([str(program("feedrig-fw")), "--link", "can", "--rig", str(resolve_rig("paper-rigid")),
+    p = subprocess.run([str(program("feedrig-fw")), "--link", "can",
                         "--can-if", classic_if, "--quiet"], capture_output=True, text=True, timeout=30)
     assert p.returncode == 3 and "MTU 16" in p.stderr and "--can-mode classic" in p.stderr, p.stderr
 
@@ -414,3 +414,22 @@ def test_drop_segment_is_refused_on_an_fd_bus(can_rig: Rig) -> None:
     assert isinstance(lk, CanLink)
     with pytest.raises(LinkError, match="refused inject"):
         lk.inject("drop_segment", 10)
+
+
+@pytest.mark.can
+def test_diverged_loop_is_a_fault_over_can(can_rig: Rig) -> None:
+    """The divergence guard over CAN (issue 13): the host reads fault bit 7 as "diverged",
+    the drive sends EMCY 0x8500, and the capture up to the fault equals the linked rig's."""
+    gains = {"ki": 13.4, "ti_s": 0.005, "kv": 261.0, "tv_s": 0.001, "kp": 20000.0}
+    can_rig.set_gains(gains)
+    tr = can_rig.run(StepTest(0.1, 0.1))
+    assert tr.faults == ["diverged"] and tr.metadata["first_fault"] == "diverged"
+    assert tr.n_samples < 2000  # stopped at the fault
+    lk = can_rig.link
+    assert isinstance(lk, CanLink)
+    assert "0x8500" in _emcy_codes(lk, "0x8500")
+    with open_rig("paper-rigid", link="linked", seed=1) as ref:
+        ref.set_gains(gains)
+        assert tr.equal(ref.run(StepTest(0.1, 0.1)))
+    lk.disable()
+    assert lk.clear_faults() is None
