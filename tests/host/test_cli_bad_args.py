@@ -54,7 +54,8 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     + [("--plot", ["--plot", "/nonexistent_dir/x.png"]), ("--trace-out", ["--trace-out", "/proc/x.csv"]),
        ("--trace-out", ["--trace-out", "{dir}"]), ("--plot", ["--plot", "{file}/x.png"]),
        ("--gains", ["--gains", "nan,1,1,1,1"]), ("--gains", ["--gains", "1,2"]),
-       ("--gains", ["--gains", "-1,0.005,261,0.001,200"]), ("--gains", ["--gains", "no_such_set"])],
+       ("--gains", ["--gains", "-1,0.005,261,0.001,200"]), ("--gains", ["--gains", "no_such_set"]),
+       ("--gains", ["--gains", "/nonexistent_dir/best_gains.json"]), ("--gains", ["--gains", "{file}"])],
     "sine": _num("--frequency", "0", "-1", HUGE) + _num("--amplitude", "0", "-1", HUGE)
     + _num("--duration", "0", "-1", HUGE)
     + [("--plot", ["--plot", "/nonexistent_dir/x.png"]), ("--trace-out", ["--trace-out", "/proc/x.csv"])],
@@ -69,7 +70,7 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
        ("--range", ["--range", "ki=nan:1"]), ("--range", ["--range", "bogus=1:2"]),
        ("--algorithm", ["--algorithm", "bogus"]), ("--combine", ["--combine", "bogus"]),
        ("--resume", ["--resume", "{dir}"]), ("--resume", ["--resume", "/nonexistent_dir"])],
-    "compare": _num("--runs", "0", "-1", str(10**9)) + _num("--budget", "0", "-1") + _num("--reach")
+    "compare": _num("--runs", "0", "-1", "1", str(10**9)) + _num("--budget", "0", "-1") + _num("--reach")
     + [("--algorithms", ["--algorithms", "aga,bogus"]), ("--algorithms", ["--algorithms", "aga,aga"])],
     "reproduce": _num("--seeds", "0", "1", "-1", str(10**9)) + _num("--population", "3", "-1")
     + _num("--generations", "0", "-1") + _num("--workers", "0") + _num("--reach")

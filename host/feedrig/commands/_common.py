@@ -136,22 +136,29 @@ class EvalLog:
 
         from feedrig.cli import _json_default
 
+        new: list[tuple[Any, Any]] = []
+        keys: set[Any] = set()
         lines = []
         for g, r in pairs:
-            if g in self._seen:
+            if g in self._seen or g in keys:
                 continue
-            self._seen.add(g)
-            self.entries.append((g, r))
+            keys.add(g)
+            new.append((g, r))
             lines.append(json.dumps({"gains": g.as_dict(), "fitness": r.fitness, "reason": r.reason,
                                      "metrics": dict(r.metrics)}, default=_json_default) + "\n")
         if not lines:
             return
-        # a signal during the write is delivered after it: no half line
+        # the write and the record of what is written are one step for a signal (delivered
+        # after it): no half line, and nothing counted as logged that is not in the file (an
+        # interrupt before this point logs these again from the evaluator's partial results)
         held = {signal.SIGINT, signal.SIGTERM}
         old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
         try:
             self._f.write("".join(lines))
             self._f.flush()
+            for g, r in new:
+                self._seen.add(g)
+                self.entries.append((g, r))
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
