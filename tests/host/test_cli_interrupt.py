@@ -133,23 +133,31 @@ def test_interrupted_tune_resumes_to_the_uninterrupted_result(tmp_path: Path, si
     assert "nothing to resume" in capsys.readouterr().err
 
 
-def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("link", ["linked", pytest.param("lcm", marks=pytest.mark.lcm)])
+def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path, link: str) -> None:
     """A user's Ctrl-C (SIGINT to the process) in the middle of a tune with two worker
-    processes: exit 130, the folder consistent, no worker left."""
+    processes: exit 130, the folder consistent, no worker left -- over LCM, no firmware or
+    plant process of the workers' or this process's pairs left either."""
+    if link == "lcm":
+        from lcm_env import require_multicast
+
+        require_multicast()
     out = tmp_path / "run"
     env = {**os.environ, "FEEDRIG_RUN_DIR": str(tmp_path / "rundir")}
     p = subprocess.Popen([sys.executable, "-m", "feedrig", "tune", "--rig", "paper-rigid", "--population", "20",
                           "--generations", "400", "--duration", "0.05", "--workers", "2", "--no-progress",
-                          "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=tmp_path, env=env)
+                          "--link", link, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, cwd=tmp_path, env=env)
     try:
         log = out / "evaluations.jsonl"
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 40):
+        while (time.monotonic() < deadline and p.poll() is None
+               and (not log.exists() or len(log.read_text().splitlines()) < 40)):
             time.sleep(0.05)
-        assert log.exists(), p.stderr.read() if p.poll() is not None else "no evaluations"
+        assert p.poll() is None, f"the tune ended before the signal (status {p.returncode}): {p.stderr.read()}"
+        assert log.exists() and len(log.read_text().splitlines()) >= 40
         kids = _descendants(p.pid)
-        assert kids  # the worker
+        assert len(kids) >= (3 if link == "lcm" else 1)  # the worker (over LCM: and the pairs)
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=60)
     finally:
@@ -207,3 +215,43 @@ def test_interrupted_reproduce_keeps_the_finished_studies(tmp_path: Path) -> Non
     assert len(opt) == run["interrupted"]["optimiser_runs_finished"]
     assert (out / "fig16_step.png").is_file()
     assert not (out / "report.md").exists()  # no report of a study that did not end
+
+
+@pytest.mark.slow  # studies 1-3 run whole first
+def test_ctrl_c_ends_the_reproduce_worker_pool(tmp_path: Path) -> None:
+    """SIGINT from outside while study 4 runs on a pool of two worker processes: the pool is
+    ended at once (not after its queued runs), exit 130, the finished runs kept."""
+    out = tmp_path / "rep"
+    env = {**os.environ, "FEEDRIG_RUN_DIR": str(tmp_path / "rundir")}
+    p = subprocess.Popen([sys.executable, "-m", "feedrig", "reproduce", "--quick", "--seeds", "40", "--workers", "2",
+                          "--no-progress", "--out", str(out), "--json"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    try:
+        deadline = time.monotonic() + 240
+        kids: set[int] = set()
+        while time.monotonic() < deadline and p.poll() is None:
+            kids = _descendants(p.pid)
+            if len(kids) >= 2:  # the pool's workers are up: study 4 runs
+                break
+            time.sleep(0.1)
+        assert p.poll() is None and len(kids) >= 2, "study 4 did not start"
+        time.sleep(1.0)
+        kids = _descendants(p.pid)
+        p.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        stdout, stderr = p.communicate(timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, stderr
+    assert took < 30  # not the 200 queued runs
+    assert "Traceback" not in stderr
+    obj = _one_json(stdout)
+    assert obj["state"] == "interrupted" and obj["interrupted"]["studies_finished"] == ["step", "sine", "payload"]
+    deadline = time.monotonic() + 10
+    while [k for k in kids if _alive(k)] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [k for k in kids if _alive(k)]
+    runs = json.loads((out / "optimiser_runs.json").read_text())
+    assert len(runs) == obj["interrupted"]["optimiser_runs_finished"] < 200
