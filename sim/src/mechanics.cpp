@@ -88,8 +88,13 @@ void validate_flexible_mechanics(const FlexibleMechanicsConfig& c, const std::st
   ck.positive("mover.mass_kg", c.mover_mass_kg);
   ck.within("mover.x_m", c.mover_x_m, 0.0, lw, "on the workbench");
   ck.non_negative("mover.inertia_kg_m2", c.mover_inertia_kg_m2);
+  ck.within("mover.thrust_z_m", c.mover_thrust_z_m, -1.0, 1.0, "in");
   ck.non_negative("payload.mass_kg", c.payload_mass_kg);
   ck.within("payload.x_m", c.payload_x_m, 0.0, lw, "on the workbench");
+  ck.within("payload.z_m", c.payload_z_m, -1.0, 1.0, "in");
+  ck.within("payload.inertia_kg_m2", c.payload_inertia_kg_m2, 0.0, 1e3, "in");
+  ck.within("workbench.rayleigh_beta_s", c.workbench_rayleigh_beta_s, 0.0, 1e-2, "in");
+  ck.within("rail.rayleigh_beta_s", c.rail_rayleigh_beta_s, 0.0, 1e-2, "in");
   ck.within("mirror.x_m", c.mirror_x_m, 0.0, lw, "on the workbench");
   ck.within("mirror.z_m", c.mirror_z_m, -1.0, 1.0, "in");
   ck.within("encoder.x_m", c.encoder_x_m, 0.0, lw, "on the workbench");
@@ -185,7 +190,7 @@ class TableReader {
   toml::table empty_;
 };
 
-void read_body(TableReader& parent, const std::string& name, fe::BeamBody& b, int& cb_modes,
+void read_body(TableReader& parent, const std::string& name, fe::BeamBody& b, int& cb_modes, double* beta,
                FlexibleMechanicsConfig* rail_extra) {
   TableReader r(parent.sub(name), parent.key(name));
   r.real("length_m", b.length_m);
@@ -195,6 +200,7 @@ void read_body(TableReader& parent, const std::string& name, fe::BeamBody& b, in
   r.real("density_kg_m3", b.density_kg_m3);
   r.integer("elements", b.elements);
   r.integer("cb_modes", cb_modes);
+  r.real("rayleigh_beta_s", *beta);
   if (rail_extra) {
     r.reals("bolt_x_m", rail_extra->rail_bolt_x_m);
     r.real("workbench_x_m", rail_extra->rail_workbench_x_m);
@@ -209,8 +215,8 @@ FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std
   TableReader top(t, key_prefix);
   top.integer("modes", c.modes);
   top.real("participation_tol", c.participation_tol);
-  read_body(top, "workbench", c.workbench, c.workbench_cb_modes, nullptr);
-  read_body(top, "rail", c.rail, c.rail_cb_modes, &c);
+  read_body(top, "workbench", c.workbench, c.workbench_cb_modes, &c.workbench_rayleigh_beta_s, nullptr);
+  read_body(top, "rail", c.rail, c.rail_cb_modes, &c.rail_rayleigh_beta_s, &c);
   {
     TableReader r(top.sub("sliders"), top.key("sliders"));
     r.reals("x_m", c.slider_x_m);
@@ -222,12 +228,15 @@ FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std
     r.real("mass_kg", c.mover_mass_kg);
     r.real("x_m", c.mover_x_m);
     r.real("inertia_kg_m2", c.mover_inertia_kg_m2);
+    r.real("thrust_z_m", c.mover_thrust_z_m);
     r.reject_unknown();
   }
   {
     TableReader r(top.sub("payload"), top.key("payload"));
     r.real("mass_kg", c.payload_mass_kg);
     r.real("x_m", c.payload_x_m);
+    r.real("z_m", c.payload_z_m);
+    r.real("inertia_kg_m2", c.payload_inertia_kg_m2);
     r.reject_unknown();
   }
   {
@@ -456,7 +465,18 @@ AssembledMechanics assemble_flexible_mechanics(const FlexibleMechanicsConfig& c,
     if (j > 0.0) add_spring(a.M, wb_th(x), row(), j);
   };
   lumped(c.mover_x_m, c.mover_mass_kg, c.mover_inertia_kg_m2);
-  if (c.payload_mass_kg > 0.0) lumped(c.payload_x_m, c.payload_mass_kg, 0.0);
+  // The payload: a rigid body bolted at payload_x_m with its centre of gravity
+  // payload_z_m above the neutral axis (X displacement u - z theta there) and
+  // rotary inertia J about Y through it. No payload mass: no payload (its
+  // inertia and height are ignored).
+  if (c.payload_mass_kg > 0.0) {
+    add_spring(a.M, wb_x(c.payload_x_m, c.payload_z_m), row(), c.payload_mass_kg);
+    add_spring(a.M, wb_z(c.payload_x_m), row(), c.payload_mass_kg);
+    if (c.payload_inertia_kg_m2 > 0.0) add_spring(a.M, wb_th(c.payload_x_m), row(), c.payload_inertia_kg_m2);
+  }
+  // Structural damping of the bodies (stiffness-proportional Rayleigh).
+  if (c.workbench_rayleigh_beta_s > 0.0) a.C.topLeftCorner(nw, nw) += c.workbench_rayleigh_beta_s * wb.red.K;
+  if (c.rail_rayleigh_beta_s > 0.0) a.C.block(nw, nw, nr, nr) += c.rail_rayleigh_beta_s * rail.red.K;
 
   const double sk = c.joint_stiffness_scale;
   Eigen::RowVectorXd guide = row();
@@ -485,8 +505,8 @@ AssembledMechanics assemble_flexible_mechanics(const FlexibleMechanicsConfig& c,
   }
   for (int s = 0; s < ns; ++s) a.rigid[slider0 + 2 * s] = 1.0;
 
-  a.points["motor"] = wb_x(c.mover_x_m, 0.0);
-  a.points["payload"] = wb_x(c.payload_x_m, 0.0);
+  a.points["motor"] = wb_x(c.mover_x_m, c.mover_thrust_z_m);  // the thrust line
+  a.points["payload"] = wb_x(c.payload_x_m, c.payload_mass_kg > 0.0 ? c.payload_z_m : 0.0);  // its CoG
   a.points["mirror"] = wb_x(c.mirror_x_m, c.mirror_z_m);
   a.points["encoder"] = wb_x(c.encoder_x_m, c.encoder_z_m);
   a.points["guide"] = guide;

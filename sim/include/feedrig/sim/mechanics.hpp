@@ -22,6 +22,11 @@ struct FlexibleMechanicsConfig {
   // Workbench: aluminium plate 0.40 x 0.30 x 0.030 m (9.72 kg).
   fe::BeamBody workbench{0.40, 0.30, 0.030, 70e9, 2700.0, 20};
   int workbench_cb_modes = 8;  // fixed-interface modes kept by Craig-Bampton
+  // Structural damping of each body: stiffness-proportional (Rayleigh beta)
+  // C_body = beta K_body, zeta = pi f beta for a mode whose strain is in the
+  // body. No mass-proportional term (it would drag the free body's rigid motion).
+  double workbench_rayleigh_beta_s = 0.0;
+  double rail_rayleigh_beta_s = 0.0;
 
   // Guide rail: the two 15 x 15 mm steel rails of the axis summed in the plane
   // (width 2 x 15 mm), 0.6 m long, bolted to the bed (bolt nodes clamped).
@@ -40,9 +45,15 @@ struct FlexibleMechanicsConfig {
   double mover_mass_kg = 3.98;
   double mover_x_m = 0.20;
   double mover_inertia_kg_m2 = 0.0;
+  // Height of the thrust line (the motor's air gap) above the workbench
+  // neutral axis: the thrust and back-EMF act at (mover_x_m, mover_thrust_z_m),
+  // so an offset thrust drives pitch (negative: below the neutral axis).
+  double mover_thrust_z_m = 0.0;
 
-  double payload_mass_kg = 0.0;  // lumped point mass (X and Z) on the workbench
+  double payload_mass_kg = 0.0;  // rigid payload bolted on the workbench at payload_x_m
   double payload_x_m = 0.20;
+  double payload_z_m = 0.0;            // its centre of gravity above the neutral axis
+  double payload_inertia_kg_m2 = 0.0;  // its rotary inertia about Y through its centre of gravity
 
   double mirror_x_m = 0.40;   // interferometer mirror on the workbench end face
   double mirror_z_m = 0.050;  // above the neutral axis (Abbe offset)
