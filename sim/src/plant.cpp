@@ -218,8 +218,16 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   require(finite_nonneg(mo.back_emf_v_s_per_m), "back-EMF constant must be finite and >= 0");
   require(finite_nonneg(mo.ripple_amplitude_n), "ripple amplitude must be finite and >= 0");
   require(std::isfinite(mo.ripple_phase_rad), "ripple phase must be finite");
-  require(mo.ripple_amplitude_n == 0.0 || finite_pos(mo.pole_pitch_m),
+  require(finite_nonneg(mo.ripple_per_a_n_per_a), "current ripple must be finite and >= 0");
+  require((mo.ripple_amplitude_n == 0.0 && mo.ripple_per_a_n_per_a == 0.0) || finite_pos(mo.pole_pitch_m),
           "pole pitch must be finite and > 0 when ripple is on");
+  require(mo.power_factor == 1.0 || mo.power_factor == 1.5, "power factor must be 1 or 1.5");
+  require(ps.modulation_factor > 0.0 && ps.modulation_factor <= 1.0, "modulation factor must lie in (0, 1]");
+  const CurrentSensorConfig& cs = cfg_.current_sensor;
+  require(finite_nonneg(cs.noise_sigma_a), "current sensor noise must be finite and >= 0");
+  require(finite_nonneg(cs.resolution_a), "current sensor resolution must be finite and >= 0");
+  require(cs.latency_ticks <= kMaxLatencyTicks && cfg_.encoder.latency_ticks <= kMaxLatencyTicks,
+          "sensor latency must be <= " + std::to_string(kMaxLatencyTicks) + " ticks");
   require(finite_nonneg(ps.lag_s), "inverter lag must be finite and >= 0");
   require(ps.bus_voltage_v > 0.0 && !std::isnan(ps.bus_voltage_v),
           "bus voltage must be > 0 (+inf = ideal)");
@@ -362,7 +370,14 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   dead_time_gain_v_ = ps.dead_time_s > 0.0 ? vbus_ * ps.dead_time_s * ps.switching_hz : 0.0;
   dead_time_band_a_ = ps.dead_time_band_a;
   ripple_a_ = mo.ripple_amplitude_n;
-  ripple_k_ = ripple_a_ > 0.0 ? 2.0 * kPi / mo.pole_pitch_m : 0.0;
+  ripple_kr_ = mo.ripple_per_a_n_per_a;
+  ripple_k_ = (ripple_a_ > 0.0 || ripple_kr_ > 0.0) ? 2.0 * kPi / mo.pole_pitch_m : 0.0;
+  u_max_v_ = ps.modulation_factor == 1.0 ? vbus_ : ps.modulation_factor * vbus_;
+  enc_delay_ = cfg_.encoder.latency_ticks;
+  cur_delay_ = cs.latency_ticks;
+  cur_sigma_ = cs.noise_sigma_a;
+  cur_res_ = cs.resolution_a;
+  cur_sensed_ = cur_sigma_ > 0.0 || cur_res_ > 0.0 || cur_delay_ > 0;
   ripple_phase_ = mo.ripple_phase_rad;
   enc_res_ = cfg_.encoder.resolution_m;
   ifm_res_ = cfg_.interferometer.resolution_m;
@@ -388,7 +403,25 @@ void Plant::reset(std::uint64_t seed) {
   lugre_iters_ = 0;
   tick_mismatches_ = 0;
   noise_.seed_with(seed);
+  cur_noise_.seed_with(seed ^ 0xC3A5C85C97CB3127ULL);  // the current sensor's own stream
   sample_interferometer();
+  enc_hist_.fill(0.0);
+  cur_hist_.fill(0.0);
+  hist_pos_ = 0;
+  record_sensors();
+}
+
+// The newest raw encoder position and current reading into the rings (only
+// when a latency or current sensing is configured: the paper rigs skip it).
+void Plant::record_sensors() {
+  if (enc_delay_ == 0 && !cur_sensed_) return;
+  hist_pos_ = (hist_pos_ + 1) % kHist;
+  enc_hist_[hist_pos_] = encoder_raw_m_;
+  if (cur_sensed_) {
+    double i = x_[2 * n_];
+    if (cur_sigma_ > 0.0) i += cur_sigma_ * cur_noise_.normal();
+    cur_hist_[hist_pos_] = quantise(i, cur_res_);
+  }
 }
 
 void Plant::set_state(const StateVector& x) {
@@ -413,7 +446,7 @@ void Plant::step(const fr_actuation_t& act) {
   if (on) {
     double v = act.voltage_cmd_v;
     if (std::isnan(v)) v = 0.0;
-    v = std::clamp(v, -vbus_, vbus_);
+    v = std::clamp(v, -u_max_v_, u_max_v_);
     if (dead_time_gain_v_ > 0.0) {
       v -= dead_time_gain_v_ * std::clamp(x_[ii] / dead_time_band_a_, -1.0, 1.0);
     }
@@ -425,6 +458,7 @@ void Plant::step(const fr_actuation_t& act) {
   u[1] = f_ext_;
   u[2] = ripple_a_ > 0.0 ? ripple_a_ * std::sin(ripple_k_ * motor_position_m() + ripple_phase_)
                          : 0.0;
+  if (ripple_kr_ > 0.0) u[2] += ripple_kr_ * x_[ii] * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
   u[3] = 0.0;
 
   if (coulomb_n_ > 0.0) {
@@ -447,11 +481,12 @@ void Plant::step(const fr_actuation_t& act) {
   // kernel that reads the voltage alone, bit for bit what the full one gives
   // (see step_kernel). Chosen on the configuration, not on this tick's values,
   // so the branch does not flip between two large kernels in a moving rig.
-  const bool no_force = ripple_a_ <= 0.0 && coulomb_n_ <= 0.0 && !lugre_ && f_ext_ == 0.0;
+  const bool no_force = ripple_a_ <= 0.0 && ripple_kr_ <= 0.0 && coulomb_n_ <= 0.0 && !lugre_ && f_ext_ == 0.0;
   const detail::StepKernel k = no_force ? kernel_v_ : kernel_all_;
   k((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
   if (no_lag_ && on) x_[ii + 1] = u[0];
   encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);
+  record_sensors();
 
   ++tick_;
   if (--ifm_countdown_ == 0) {  // tick_ % divider == 0, without a 64-bit division per tick

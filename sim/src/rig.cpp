@@ -238,8 +238,28 @@ Rig parse_rig(const std::string& text, const std::string& base_dir, const std::s
     r.real("back_emf_v_s_m", m.back_emf_v_s_per_m, true, 0.0, 1e4);
     m.ripple_amplitude_n = 0.0;
     r.real("ripple_n", m.ripple_amplitude_n, false, 0.0, 1e4);
-    r.real("pole_pitch_m", m.pole_pitch_m, m.ripple_amplitude_n > 0.0, 0.0, 1.0, true);
+    r.real("ripple_per_a_n_a", m.ripple_per_a_n_per_a, false, 0.0, 1e3);
+    r.real("pole_pitch_m", m.pole_pitch_m, m.ripple_amplitude_n > 0.0 || m.ripple_per_a_n_per_a > 0.0, 0.0, 1.0,
+           true);
     r.real("ripple_phase_rad", m.ripple_phase_rad, false, -10.0, 10.0);
+    std::string constants = "single";
+    r.string("constants", constants, false);
+    if (constants == "single") {
+      m.power_factor = 1.0;
+    } else if (constants == "three_phase_peak") {
+      m.power_factor = 1.5;
+      // amplitude-invariant dq, phase peak: F v = (3/2) e i  =>  K_F = (3/2) K_e
+      const double ke = m.thrust_constant_n_per_a / 1.5;
+      if (std::abs(m.back_emf_v_s_per_m - ke) > 0.01 * ke) {
+        throw RigError("motor.back_emf_v_s_m",
+                       "inconsistent with motor.thrust_constant_n_a under constants = \"three_phase_peak\": "
+                       "K_e must be K_F / 1.5 = " + fmt(ke) + " V s/m (phase peak) within 1 %, is " +
+                           fmt(m.back_emf_v_s_per_m));
+      }
+    } else {
+      throw RigError("motor.constants",
+                     "out of range: \"" + constants + "\" not one of \"single\", \"three_phase_peak\"");
+    }
     r.reject_unknown();
   }
   {
@@ -253,6 +273,19 @@ Rig parse_rig(const std::string& text, const std::string& base_dir, const std::s
       throw RigError("power_stage.dead_time_s", "needs a finite power_stage.bus_voltage_v");
     }
     r.real("dead_time_band_a", p.dead_time_band_a, false, 0.0, 100.0, true);
+    std::string mod = "none";
+    r.string("modulation", mod, false);
+    if (mod == "none") {
+      p.modulation_factor = 1.0;
+    } else if (mod == "svpwm" || mod == "spwm") {
+      if (std::isinf(p.bus_voltage_v)) {
+        throw RigError("power_stage.modulation", "needs a finite power_stage.bus_voltage_v");
+      }
+      p.modulation_factor = mod == "svpwm" ? 1.0 / std::sqrt(3.0) : 0.5;
+    } else {
+      throw RigError("power_stage.modulation",
+                     "out of range: \"" + mod + "\" not one of \"none\", \"svpwm\", \"spwm\"");
+    }
     r.reject_unknown();
   }
   parse_mechanics(top.table("mechanics", true), base_dir, rig);
@@ -299,6 +332,19 @@ Rig parse_rig(const std::string& text, const std::string& base_dir, const std::s
     Reader r(top.table("encoder", false), "encoder");
     r.real("resolution_m", rig.encoder.resolution_m, false, 0.0, 1e-3);
     r.string("point", rig.encoder.point, false);
+    std::int64_t lat = 0;
+    r.integer("latency_ticks", lat, false, 0, kMaxLatencyTicks);
+    rig.encoder.latency_ticks = static_cast<std::uint32_t>(lat);
+    r.reject_unknown();
+  }
+  {
+    Reader r(top.table("current_sensor", false), "current_sensor");
+    CurrentSensorConfig& c = rig.current_sensor;
+    r.real("noise_sigma_a", c.noise_sigma_a, false, 0.0, 100.0);
+    r.real("resolution_a", c.resolution_a, false, 0.0, 10.0);
+    std::int64_t lat = 0;
+    r.integer("latency_ticks", lat, false, 0, kMaxLatencyTicks);
+    c.latency_ticks = static_cast<std::uint32_t>(lat);
     r.reject_unknown();
   }
   {
@@ -385,6 +431,7 @@ PlantConfig Rig::plant_config() const {
   c.friction = friction;
   c.encoder = encoder;
   c.interferometer = interferometer;
+  c.current_sensor = current_sensor;
   c.mechanics = build_modal_model();
   if (!c.mechanics.shapes.count(encoder.point)) {
     throw RigError("encoder.point", "the mechanics have no point \"" + encoder.point + "\"");

@@ -96,6 +96,12 @@ struct MotorConfig {
   double ripple_amplitude_n = 0.0;         // detent/thrust ripple amplitude, >= 0 (0 = off)
   double pole_pitch_m = 0.0;               // ripple spatial period, > 0 when ripple is on
   double ripple_phase_rad = 0.0;           // ripple phase at x_motor = 0
+  // Thrust ripple that scales with the current: + k_r i sin(2 pi x / pole_pitch + phase) [N/A]
+  double ripple_per_a_n_per_a = 0.0;       // >= 0 (0 = off); needs pole_pitch_m
+  // Electrical power = power_factor * u * i: 1 for the paper's single-equivalent
+  // winding; 1.5 for a three-phase motor in amplitude-invariant dq (u, i phase
+  // peak), where a consistent motor has K_F = 1.5 K_e (see sim/rigs/README.md).
+  double power_factor = 1.0;
 };
 
 struct PowerStageConfig {
@@ -104,7 +110,19 @@ struct PowerStageConfig {
   double dead_time_s = 0.0;                // >= 0 (0 = off); needs a finite bus
   double switching_hz = 10000.0;           // PWM frequency for the dead-time error, > 0
   double dead_time_band_a = 0.1;           // current band of the dead-time sign, > 0
+  // The largest winding voltage the modulation gets from the bus, per volt of
+  // bus: 1 (the paper's clamp to +-V_bus), 1/sqrt(3) (SVPWM, phase peak),
+  // 1/2 (sine PWM, phase peak). The command is clamped to +-factor V_bus.
+  double modulation_factor = 1.0;          // (0, 1]
 };
+
+// Phase-current sensing (fr_sensors_t.current_a).
+struct CurrentSensorConfig {
+  double noise_sigma_a = 0.0;              // >= 0, white Gaussian, 0 = off (own stream, seeded from the plant seed)
+  double resolution_a = 0.0;               // >= 0, ADC LSB, 0 = ideal
+  std::uint32_t latency_ticks = 0;         // [0, kMaxLatencyTicks]: the reading is this many ticks old
+};
+inline constexpr std::uint32_t kMaxLatencyTicks = 15;
 
 enum class FrictionModel {
   kCoulomb,  // discrete-time Karnopp stick + viscous (the default; no pre-rolling)
@@ -124,6 +142,7 @@ struct FrictionConfig {
 
 struct EncoderConfig {
   double resolution_m = 0.0;               // >= 0, 0 = ideal (no quantisation)
+  std::uint32_t latency_ticks = 0;         // [0, kMaxLatencyTicks]: the reading is this many ticks old
   std::string point = "encoder";           // ModalModel point the scale reads
 };
 
@@ -142,6 +161,7 @@ struct PlantConfig {
   FrictionConfig friction;
   EncoderConfig encoder;
   InterferometerConfig interferometer;
+  CurrentSensorConfig current_sensor;
   ModalModel mechanics;                    // 1..kMaxModes modes, points motor/guide/payload + sensors
 };
 
@@ -174,8 +194,9 @@ class Plant {
     fr_sensors_t s{};
     s.tick = static_cast<std::uint32_t>(tick_);
     s.valid = 1;
-    s.encoder_pos_m = quantise(encoder_raw_m_, enc_res_);
-    s.current_a = x_[2 * n_];
+    s.encoder_pos_m = enc_delay_ ? quantise(enc_hist_[(hist_pos_ + kHist - enc_delay_) % kHist], enc_res_)
+                                 : quantise(encoder_raw_m_, enc_res_);
+    s.current_a = cur_sensed_ ? cur_hist_[(hist_pos_ + kHist - cur_delay_) % kHist] : x_[2 * n_];
     s.aux_pos_m = aux_;
     s.bus_voltage_v = vbus_;
     return s;
@@ -200,6 +221,13 @@ class Plant {
   double motor_velocity_m_s() const { return phi_motor_.dot(x_.segment(n_, n_)); }
   double current_a() const { return x_[2 * n_]; }
   double inverter_voltage_v() const { return x_[2 * n_ + 1]; }
+  // Electrical power into the winding, power_factor * u_inv * i [W], and its copper loss [W].
+  double electrical_power_w() const { return cfg_.motor.power_factor * x_[2 * n_ + 1] * x_[2 * n_]; }
+  double copper_loss_w() const { return cfg_.motor.power_factor * cfg_.motor.resistance_ohm * x_[2 * n_] * x_[2 * n_]; }
+  // Magnetic energy of the winding, power_factor * L i^2 / 2 [J].
+  double magnetic_energy_j() const {
+    return 0.5 * cfg_.motor.power_factor * cfg_.motor.inductance_h * x_[2 * n_] * x_[2 * n_];
+  }
   // Kinetic + strain energy of the mechanics [J] (mass-normalised modes).
   double mechanical_energy_j() const;
   // Friction force applied over the last step at the guide [N] (Coulomb or LuGre
@@ -282,6 +310,18 @@ class Plant {
   double f_ext_ = 0.0;
   double aux_ = 0.0;
   double encoder_raw_m_ = 0.0;  // phi_encoder . q of x_, before quantisation
+  // sensor latency and current sensing: the last kHist raw readings (ring)
+  static constexpr std::uint32_t kHist = kMaxLatencyTicks + 1;
+  std::array<double, kHist> enc_hist_{};
+  std::array<double, kHist> cur_hist_{};
+  std::uint32_t hist_pos_ = 0;  // index of the newest entry
+  std::uint32_t enc_delay_ = 0, cur_delay_ = 0;
+  bool cur_sensed_ = false;     // current noise, quantisation or latency on
+  double cur_sigma_ = 0.0, cur_res_ = 0.0;
+  double ripple_kr_ = 0.0;      // thrust ripple per ampere
+  double u_max_v_ = 0.0;        // modulation_factor * V_bus
+  NoiseSource cur_noise_;
+  void record_sensors();
   double last_coulomb_n_ = 0.0;
   std::uint64_t tick_mismatches_ = 0;
   NoiseSource noise_;

@@ -31,6 +31,7 @@ struct Rig {
   FrictionConfig friction;
   EncoderConfig encoder;
   InterferometerConfig interferometer;
+  CurrentSensorConfig current_sensor;
 
   MechanicsKind mechanics_kind = MechanicsKind::kRigid;
   double rigid_mass_kg = 14.9;          // kRigid: moving mass without payload
