@@ -143,6 +143,9 @@ int32_t fr_axis_start_move(fr_axis_t *ax, const fr_move_t *m)
     if (ax->state != FR_STATE_ENABLED && !ax->enable_requested) {
         return FR_E_STATE;
     }
+    if (m->kind == FR_MOVE_EXCITE && fr_axis_params(ax)->ex_signal == FR_EX_OFF) {
+        return FR_E_ARG; /* an excitation move needs an excitation (ex_signal) */
+    }
     const double ticks = floor(m->duration_s / fr_axis_params(ax)->tick_s + 0.5);
     if (!(ticks >= 1.0 && ticks <= 4.0e9)) {
         return FR_E_RANGE;
@@ -217,6 +220,7 @@ static void reset_loops(fr_axis_t *ax, const fr_sensors_t *in)
     c->ref_m = ax->hold_m;
     ax->speed_phase = 0;
     ax->pos_phase = 0;
+    ax->ex_on = 0;
     fr_axis_clear_limit_events(ax); /* limit events are counted per enable */
 }
 
@@ -233,7 +237,11 @@ static void cascade(fr_axis_t *ax, const fr_sensors_t *in)
     /* position loop */
     if (ax->pos_phase == 0u) {
         c->pos_err_m = c->ref_m - p->kpf * c->encoder_m;
-        const double v = p->kp * c->pos_err_m + p->kvff * c->ref_vel_m_s;
+        double v = p->kp * c->pos_err_m + p->kvff * c->ref_vel_m_s;
+        if (ax->ex_on) { /* a frequency-response measurement: open or excite here */
+            v = ax->ex_open != FR_EX_LOOPS_CLOSED ? 0.0 : v;
+            v += ax->ex_point == FR_EX_AT_SPEED ? c->excitation : 0.0;
+        }
         c->v_cmd_m_s = fr_clamp(v, -p->v_limit_m_s, p->v_limit_m_s);
         if (c->v_cmd_m_s != v) {
             limits |= FR_LIMIT_SPEED;
@@ -251,7 +259,11 @@ static void cascade(fr_axis_t *ax, const fr_sensors_t *in)
         c->v_err_m_s = c->v_cmd_m_s - c->v_fb_m_s;
         const double i_ff = p->kaff_a_per_m_s2 * c->ref_acc_m_s2;
         fr_pi_step(&d->speed_pi, &c->speed_pi, c->v_err_m_s);
-        const double i = c->speed_pi.out + i_ff;
+        double i = c->speed_pi.out + i_ff;
+        if (ax->ex_on) {
+            i = ax->ex_open == FR_EX_OPEN_SPEED ? 0.0 : i;
+            i += ax->ex_point == FR_EX_AT_CURRENT ? c->excitation : 0.0;
+        }
         c->i_cmd_a = fr_clamp(i, -p->i_limit_a, p->i_limit_a);
         if (c->speed_pi.saturated || c->i_cmd_a != i) {
             limits |= FR_LIMIT_CURRENT;
@@ -359,6 +371,16 @@ static void reference(fr_axis_t *ax)
         c->ref_acc_m_s2 = 0.0;
         return;
     }
+    if (ax->ex_on) { /* hold, plus the excitation at its point */
+        c->ref_m = ax->move_origin_m;
+        c->ref_vel_m_s = 0.0;
+        c->ref_acc_m_s2 = 0.0;
+        c->excitation = fr_excite_step(&ax->ex);
+        if (ax->ex_point == FR_EX_AT_POSITION) {
+            c->ref_m += c->excitation;
+        }
+        return;
+    }
     fr_ref_t r;
     fr_refgen_sample(&ax->move, ax->move_origin_m, (double)ax->move_elapsed * ax->params.tick_s,
                      &r);
@@ -395,6 +417,7 @@ static uint16_t signal_offset(uint8_t sig)
     case FR_SIG_UC: off = offsetof(fr_cascade_t, uc); break;
     case FR_SIG_X_PREV_M: off = offsetof(fr_cascade_t, x_prev_m); break;
     case FR_SIG_T_ON_S: off = offsetof(fr_cascade_t, t_on_s); break;
+    case FR_SIG_EXCITATION: off = offsetof(fr_cascade_t, excitation); break;
     case FR_SIG_REF_M:
     default: off = offsetof(fr_cascade_t, ref_m); break;
     }
@@ -425,6 +448,21 @@ static void record(fr_axis_t *ax)
     }
 #undef FR_COPY_CHANNEL
     fr_trace_commit(&ax->trace, ax->tick);
+}
+
+/* The measurement starts: the generator designed from the active ex_* parameters
+ * (validated when staged) and rewound; the amplitude is the one of its point. */
+static void excite_start(fr_axis_t *ax)
+{
+    const fr_params_t *p = &ax->params;
+    const double amp = p->ex_point == FR_EX_AT_CURRENT ? p->ex_current_a
+                       : p->ex_point == FR_EX_AT_SPEED ? p->ex_speed_m_s
+                                                       : p->ex_position_m;
+    ax->ex_point = (uint8_t)p->ex_point;
+    ax->ex_open = (uint8_t)p->ex_open;
+    ax->ex_on = fr_excite_design(&ax->ex, (fr_ex_signal_t)p->ex_signal, amp, p->ex_f_lo_hz, p->ex_f_hi_hz,
+                                 p->ex_period_ticks, p->tick_s) == FR_OK;
+    ax->c.excitation = 0.0;
 }
 
 static void output_off(fr_axis_t *ax, fr_actuation_t *out)
@@ -464,6 +502,9 @@ void fr_axis_step(fr_axis_t *ax, const fr_sensors_t *in, fr_actuation_t *out)
         ax->move_start_tick = ax->tick;
         ax->move_elapsed = 0;
         ax->state = FR_STATE_RUNNING;
+        if (ax->move.kind == FR_MOVE_EXCITE) {
+            excite_start(ax);
+        }
         fr_trace_trigger(&ax->trace, ax->tick);
     }
 
@@ -490,7 +531,8 @@ void fr_axis_step(fr_axis_t *ax, const fr_sensors_t *in, fr_actuation_t *out)
     }
 
     if (ax->state == FR_STATE_RUNNING && ++ax->move_elapsed >= ax->move_ticks) {
-        ax->hold_m = ax->c.ref_m; /* hold the last reference */
+        ax->hold_m = ax->ex_on ? ax->move_origin_m : ax->c.ref_m; /* hold the last reference */
+        ax->ex_on = 0;
         ax->state = FR_STATE_ENABLED;
         ++ax->moves_done;
     }
@@ -550,9 +592,11 @@ const char *fr_signal_name(fr_signal_t s)
         [FR_SIG_CURRENT_PI_UNSAT] = "current_pi_unsat",
         [FR_SIG_UC] = "uc",
         [FR_SIG_X_PREV_M] = "x_prev_m",
-        [FR_SIG_T_ON_S] = "t_on_s"};
+        [FR_SIG_T_ON_S] = "t_on_s",
+        [FR_SIG_EXCITATION] = "excitation"};
     /* the ids are on the wire (LCM by name, CANopen by id): appended only */
-    _Static_assert(FR_SIG_CURRENT_INTEG == 14 && FR_SIG_T_ON_S == 24 && FR_SIG_COUNT == 25,
+    _Static_assert(FR_SIG_CURRENT_INTEG == 14 && FR_SIG_T_ON_S == 24 && FR_SIG_EXCITATION == 25 &&
+                       FR_SIG_COUNT == 26,
                    "signal ids keep their values; a new signal is appended and named here");
     return ((unsigned)s < (unsigned)FR_SIG_COUNT) ? kNames[s] : "unknown";
 }

@@ -1,6 +1,8 @@
 /* feedrig firmware: parameter table and validation (see fr_params.h). */
 #include "feedrig/fr_params.h"
 
+#include "feedrig/fr_excite.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -44,6 +46,15 @@ static const fr_param_desc_t kTable[FR_PARAM_COUNT] = {
     {FR_P_SPEED_DIV, "speed_div", "1", U32, 1.0, 64.0, 1.0, DIS, OFF(speed_div), "speed loop divider"},
     {FR_P_POS_DIV, "pos_div", "1", U32, 1.0, 64.0, 1.0, DIS, OFF(pos_div), "position loop divider"},
     {FR_P_TPWM_S, "tpwm_s", "s", F64, 1.0e-6, 1.0e-2, 0.1e-3, DIS, OFF(tpwm_s), "PWM carrier period T_PWM"},
+    {FR_P_EX_SIGNAL, "ex_signal", "enum", U32, 0.0, 3.0, 0.0, 0, OFF(ex_signal), "excitation: 0 off, 1 log chirp, 2 PRBS, 3 Schroeder multisine"},
+    {FR_P_EX_POINT, "ex_point", "enum", U32, 0.0, 2.0, 0.0, 0, OFF(ex_point), "excitation added to: 0 current setpoint, 1 speed setpoint, 2 position reference"},
+    {FR_P_EX_OPEN, "ex_open", "enum", U32, 0.0, 2.0, 0.0, 0, OFF(ex_open), "loops open while exciting: 0 none, 1 position, 2 position and speed"},
+    {FR_P_EX_CURRENT_A, "ex_current_a", "A", F64, 0.0, 1.0e3, 1.0, EXCL, OFF(ex_current_a), "excitation amplitude at the current setpoint"},
+    {FR_P_EX_SPEED_M_S, "ex_speed_m_s", "m/s", F64, 0.0, 10.0, 1.0e-3, EXCL, OFF(ex_speed_m_s), "excitation amplitude at the speed setpoint"},
+    {FR_P_EX_POSITION_M, "ex_position_m", "m", F64, 0.0, 0.1, 1.0e-5, EXCL, OFF(ex_position_m), "excitation amplitude at the position reference"},
+    {FR_P_EX_F_LO_HZ, "ex_f_lo_hz", "Hz", F64, 0.0, 1.0e5, 10.0, EXCL, OFF(ex_f_lo_hz), "excitation band low end"},
+    {FR_P_EX_F_HI_HZ, "ex_f_hi_hz", "Hz", F64, 0.0, 1.0e5, 1000.0, EXCL, OFF(ex_f_hi_hz), "excitation band high end (below the Nyquist frequency of the loop at the injection point)"},
+    {FR_P_EX_PERIOD_TICKS, "ex_period_ticks", "ticks", U32, 8.0, 16777216.0, 4000.0, 0, OFF(ex_period_ticks), "excitation period (PRBS: (2^m - 1) x its bit clock)"},
 };
 
 const fr_param_desc_t *fr_param_table(void) { return kTable; }
@@ -124,6 +135,37 @@ int32_t fr_param_check(const fr_param_desc_t *d, double v)
     return FR_OK;
 }
 
+/* The excitation's cross-field rules, checked only while an excitation is selected
+ * (ex_signal != 0), so the defaults stay valid at every tick rate. */
+static fr_param_error_t excitation_validate(const fr_params_t *p)
+{
+    fr_param_error_t e = {FR_OK, (fr_param_id_t)0};
+    /* the loop that forms the setpoint at the point: the current setpoint is the
+     * speed loop's output, the speed setpoint and the reference are used by the position loop */
+    const double point_dt_s =
+        p->tick_s * (double)(p->ex_point == FR_EX_AT_CURRENT ? p->speed_div : p->pos_div);
+    if (!(p->ex_f_lo_hz < p->ex_f_hi_hz)) {
+        e.code = FR_E_INCONSISTENT;
+        e.param = FR_P_EX_F_LO_HZ;
+    } else if (!(p->ex_f_hi_hz < 0.5 / point_dt_s)) {
+        e.code = FR_E_RANGE;
+        e.param = FR_P_EX_F_HI_HZ;
+    } else if ((p->ex_open == FR_EX_OPEN_SPEED && p->ex_point != FR_EX_AT_CURRENT) ||
+               (p->ex_open == FR_EX_OPEN_POSITION && p->ex_point == FR_EX_AT_POSITION)) {
+        /* the excitation must enter a loop that is closed or be the open loop's input */
+        e.code = FR_E_INCONSISTENT;
+        e.param = FR_P_EX_OPEN;
+    } else {
+        const int32_t rc = fr_excite_check((fr_ex_signal_t)p->ex_signal, p->ex_f_lo_hz, p->ex_f_hi_hz,
+                                           p->ex_period_ticks, p->tick_s, point_dt_s);
+        if (rc != FR_OK) {
+            e.code = rc;
+            e.param = rc == FR_E_INCONSISTENT ? FR_P_EX_PERIOD_TICKS : FR_P_EX_F_LO_HZ;
+        }
+    }
+    return e;
+}
+
 fr_param_error_t fr_params_validate(const fr_params_t *p)
 {
     fr_param_error_t e = {FR_OK, (fr_param_id_t)0};
@@ -156,6 +198,8 @@ fr_param_error_t fr_params_validate(const fr_params_t *p)
     } else if (p->aw_tt_current_s < p->tick_s) {
         e.code = FR_E_INCONSISTENT;
         e.param = FR_P_AW_TT_CURRENT_S;
+    } else if (p->ex_signal != FR_EX_OFF) {
+        e = excitation_validate(p);
     }
     return e;
 }

@@ -20,6 +20,7 @@ int32_t fr_move_check(const fr_move_t *m)
     }
     switch (m->kind) {
     case FR_MOVE_STEP:
+    case FR_MOVE_EXCITE:
         return FR_OK;
     case FR_MOVE_SINE:
         if (!isfinite(m->frequency_hz)) {
@@ -92,6 +93,11 @@ void fr_refgen_sample(const fr_move_t *m, double origin_m, double t_s, fr_ref_t 
     }
     case FR_MOVE_TRAPEZOID:
         trapezoid(m, t_s, out);
+        break;
+    case FR_MOVE_EXCITE:
+        out->pos_m = 0.0;
+        out->vel_m_s = 0.0;
+        out->acc_m_s2 = 0.0;
         break;
     case FR_MOVE_STEP:
     default:

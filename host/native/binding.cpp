@@ -35,13 +35,14 @@ py::object refusal(const Refusal& r) {
 
 py::object code_result(int32_t rc, const char* what) { return refusal(feedrig::port::code_refusal(rc, what)); }
 
-// A test move from the host's names ("step", "sine", "trapezoid"); nullopt for another kind.
+// A test move from the host's names ("step", "sine", "trapezoid", "excite"); nullopt for another kind.
 std::optional<fr_move_t> make_move(const std::string& kind, double amplitude_m, double duration_s,
                                    double frequency_hz, double v_max_m_s, double a_max_m_s2) {
   fr_move_t mv{};
   if (kind == "step") mv.kind = FR_MOVE_STEP;
   else if (kind == "sine") mv.kind = FR_MOVE_SINE;
   else if (kind == "trapezoid") mv.kind = FR_MOVE_TRAPEZOID;
+  else if (kind == "excite") mv.kind = FR_MOVE_EXCITE;
   else return std::nullopt;
   mv.amplitude_m = amplitude_m;
   mv.duration_s = duration_s;
@@ -219,6 +220,51 @@ PYBIND11_MODULE(_native, m) {
     d["damping_n_s_per_m"] = e.damping_n_s_m;
     return d;
   }, py::arg("f_hz"), py::arg("magnitude"), py::arg("mass_kg"));
+  // The plant's linear part as the simulator runs it, for the host's frequency-response
+  // model: x[k+1] = ad x[k] + bd u_in[k] (the exact zero-order hold of the enabled stage,
+  // input the inverter voltage command), and the sensor rows: encoder, interferometer
+  // (mirror), current. With the drive parameters the rig gives the firmware.
+  m.def("plant_model", [](const std::string& path, std::optional<double> payload_kg) {
+    const feedrig::sim::Rig rig = load(path, payload_kg);
+    const feedrig::sim::Plant plant = rig.make_plant();
+    const feedrig::sim::PlantConfig& cfg = plant.config();
+    const int nx = plant.n_states(), n = plant.n_modes();
+    py::array_t<double> ad({nx, nx});
+    py::array_t<double> bd(nx), c_enc(nx), c_ifm(nx), c_cur(nx);
+    auto a = ad.mutable_unchecked<2>();
+    auto b = bd.mutable_unchecked<1>();
+    auto ce = c_enc.mutable_unchecked<1>();
+    auto cm = c_ifm.mutable_unchecked<1>();
+    auto cc = c_cur.mutable_unchecked<1>();
+    const Eigen::VectorXd& phi_e = cfg.mechanics.shapes.at(cfg.encoder.point);
+    const Eigen::VectorXd& phi_m = cfg.mechanics.shapes.at(cfg.interferometer.point);
+    for (int r = 0; r < nx; ++r) {
+      for (int c = 0; c < nx; ++c) a(r, c) = plant.ad_enabled()(r, c);
+      b(r) = plant.bd_enabled()(r, 0);
+      ce(r) = r < n ? phi_e[r] : 0.0;
+      cm(r) = r < n ? phi_m[r] : 0.0;
+      cc(r) = r == 2 * n ? 1.0 : 0.0;
+    }
+    py::dict d;
+    d["ad"] = ad;
+    d["bd"] = bd;
+    d["c_encoder"] = c_enc;
+    d["c_interferometer"] = c_ifm;
+    d["c_current"] = c_cur;
+    d["tick_s"] = plant.tick_s();
+    d["n_modes"] = n;
+    d["lag_s"] = cfg.power_stage.lag_s;
+    d["interferometer_divider"] = cfg.interferometer.divider;
+    d["nonlinear"] = py::make_tuple(cfg.friction.coulomb_n, cfg.motor.ripple_amplitude_n,
+                                    cfg.power_stage.dead_time_s, cfg.power_stage.bus_voltage_v,
+                                    cfg.encoder.resolution_m);
+    const fr_params_t prm = feedrig::drive_params_for_rig(rig);
+    py::dict pd;
+    const fr_param_desc_t* t = fr_param_table();
+    for (int i = 0; i < FR_PARAM_COUNT; ++i) pd[t[i].name] = fr_param_get(&prm, &t[i]);
+    d["params"] = pd;
+    return d;
+  }, py::arg("path"), py::arg("payload_kg") = py::none());
   m.def("check_drive_params", [](const std::string& path) {
     feedrig::drive_params_for_rig(feedrig::sim::load_rig(path));
   });

@@ -483,6 +483,7 @@ const SignalField kSignalFields[] = {
     {FR_SIG_UC, "uc", [](const fr_cascade_t& c) { return c.uc; }},
     {FR_SIG_X_PREV_M, "x_prev_m", [](const fr_cascade_t& c) { return c.x_prev_m; }},
     {FR_SIG_T_ON_S, "t_on_s", [](const fr_cascade_t& c) { return c.t_on_s; }},
+    {FR_SIG_EXCITATION, "excitation", [](const fr_cascade_t& c) { return c.excitation; }},
 };
 
 constexpr double kMass = 14.9, kForceConst = 94.9;  // Table 2 (rigid_plant.hpp)
@@ -494,7 +495,8 @@ TEST_CASE("signals: ids kept, names unique, every one named", "[axis][trace]") {
     STATIC_REQUIRE(FR_SIG_REF_M == 1);
     STATIC_REQUIRE(FR_SIG_U_CMD_V == 11);
     STATIC_REQUIRE(FR_SIG_CURRENT_INTEG == 14);
-    STATIC_REQUIRE(FR_SIG_T_ON_S == FR_SIG_COUNT - 1);
+    STATIC_REQUIRE(FR_SIG_T_ON_S == 24);
+    STATIC_REQUIRE(FR_SIG_EXCITATION == FR_SIG_COUNT - 1);
     REQUIRE(sizeof kSignalFields / sizeof kSignalFields[0] == size_t(FR_SIG_COUNT - 1));
     std::vector<std::string> seen;
     for (size_t i = 0; i < sizeof kSignalFields / sizeof kSignalFields[0]; ++i) {

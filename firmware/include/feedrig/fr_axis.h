@@ -35,6 +35,7 @@
 #include <stdint.h>
 
 #include "feedrig/fr_blocks.h"
+#include "feedrig/fr_excite.h"
 #include "feedrig/fr_io.h"
 #include "feedrig/fr_params.h"
 #include "feedrig/fr_refgen.h"
@@ -94,6 +95,7 @@ typedef struct {
     double x_prev_m;       /* encoder at the last speed-loop run */
     fr_pi_t speed_pi;
     fr_pi_t current_pi;
+    double excitation;     /* the excitation added this tick, in its point's unit (A, m/s or m) */
 } fr_cascade_t;
 
 /* Coefficients derived from the active parameters (recomputed on apply). */
@@ -135,6 +137,11 @@ typedef struct {
     uint32_t moves_done;       /* completed test moves */
     uint8_t start_requested;
     uint8_t enable_requested;
+    /* frequency-response excitation: on during an FR_MOVE_EXCITE move */
+    uint8_t ex_on;
+    uint8_t ex_point;          /* fr_ex_point_t of the running measurement */
+    uint8_t ex_open;           /* fr_ex_open_t of the running measurement */
+    fr_excite_t ex;
     /* scope: byte offsets of the traced signals in `c`, set when armed */
     uint16_t trace_offset[FR_TRACE_MAX_CHANNELS];
     fr_trace_t trace;

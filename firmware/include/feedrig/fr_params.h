@@ -62,6 +62,16 @@ typedef enum {
     FR_P_SPEED_DIV,           /* speed loop runs every speed_div ticks [1] */
     FR_P_POS_DIV,             /* position loop runs every pos_div ticks [1] */
     FR_P_TPWM_S,              /* PWM carrier period T_PWM [s] (the modulator's on-time base) */
+    /* the frequency-response excitation (fr_excite.h), used by FR_MOVE_EXCITE moves */
+    FR_P_EX_SIGNAL,           /* 0 off, 1 log chirp, 2 PRBS, 3 Schroeder multisine [enum] */
+    FR_P_EX_POINT,            /* added to: 0 current setpoint, 1 speed setpoint, 2 position reference [enum] */
+    FR_P_EX_OPEN,             /* loops opened: 0 none, 1 position, 2 position and speed [enum] */
+    FR_P_EX_CURRENT_A,        /* amplitude at the current setpoint [A] */
+    FR_P_EX_SPEED_M_S,        /* amplitude at the speed setpoint [m/s] */
+    FR_P_EX_POSITION_M,       /* amplitude at the position reference [m] */
+    FR_P_EX_F_LO_HZ,          /* band low end [Hz] */
+    FR_P_EX_F_HI_HZ,          /* band high end [Hz], below the injection loop's Nyquist frequency */
+    FR_P_EX_PERIOD_TICKS,     /* period of the excitation [ticks] */
     FR_P_COUNT_PLUS_ONE
 } fr_param_id_t;
 
@@ -81,6 +91,10 @@ typedef struct {
     double tick_s;
     uint32_t speed_div, pos_div;
     double tpwm_s;
+    uint32_t ex_signal, ex_point, ex_open;
+    double ex_current_a, ex_speed_m_s, ex_position_m;
+    double ex_f_lo_hz, ex_f_hi_hz;
+    uint32_t ex_period_ticks;
 } fr_params_t;
 
 /* The paper's five tuned gains (Table 3 order). */

@@ -8,6 +8,9 @@
  *   TRAPEZOID: a move of `amplitude_m` (signed distance) with speed limit
  *              v_max_m_s and acceleration limit a_max_m_s2 (triangular when
  *              the distance is too short to reach v_max), then hold.
+ *   EXCITE:    r = origin (the move's other fields are unused); the axis adds
+ *              the excitation selected by the ex_* parameters at their point
+ *              for `duration_s` (a frequency-response measurement).
  */
 #ifndef FEEDRIG_FR_REFGEN_H
 #define FEEDRIG_FR_REFGEN_H
@@ -18,7 +21,12 @@
 extern "C" {
 #endif
 
-typedef enum { FR_MOVE_STEP = 1, FR_MOVE_SINE = 2, FR_MOVE_TRAPEZOID = 3 } fr_move_kind_t;
+typedef enum {
+    FR_MOVE_STEP = 1,
+    FR_MOVE_SINE = 2,
+    FR_MOVE_TRAPEZOID = 3,
+    FR_MOVE_EXCITE = 4 /* hold the position and run the excitation (ex_* parameters, fr_excite.h) */
+} fr_move_kind_t;
 
 typedef struct {
     fr_move_kind_t kind;

@@ -52,6 +52,7 @@ typedef enum {
     FR_SIG_UC,               /* current PI output u_c after its limit [u_c units] */
     FR_SIG_X_PREV_M,         /* encoder position at the last speed-loop run [m] */
     FR_SIG_T_ON_S,           /* on-time per PWM carrier period, |duty| T_PWM [s] */
+    FR_SIG_EXCITATION,       /* frequency-response excitation, in its point's unit (A, m/s or m) */
     FR_SIG_COUNT
 } fr_signal_t;
 

@@ -180,6 +180,15 @@ static const co_od_entry_t kTable[] = {
     PVAR(FR_P_SPEED_DIV, U32, "speed_div"),
     PVAR(FR_P_POS_DIV, U32, "pos_div"),
     PVAR(FR_P_TPWM_S, R64, "tpwm_s"),
+    PVAR(FR_P_EX_SIGNAL, U32, "ex_signal"),
+    PVAR(FR_P_EX_POINT, U32, "ex_point"),
+    PVAR(FR_P_EX_OPEN, U32, "ex_open"),
+    PVAR(FR_P_EX_CURRENT_A, R64, "ex_current_a"),
+    PVAR(FR_P_EX_SPEED_M_S, R64, "ex_speed_m_s"),
+    PVAR(FR_P_EX_POSITION_M, R64, "ex_position_m"),
+    PVAR(FR_P_EX_F_LO_HZ, R64, "ex_f_lo_hz"),
+    PVAR(FR_P_EX_F_HI_HZ, R64, "ex_f_hi_hz"),
+    PVAR(FR_P_EX_PERIOD_TICKS, U32, "ex_period_ticks"),
 
     /* parameter transaction: begin, write 0x2001.. / 0x60Fx, commit (one atomic set) */
     S0(0x2100, REC, "Parameter transaction", 4),
@@ -195,7 +204,7 @@ static const co_od_entry_t kTable[] = {
 
     /* the test move (mode -16): started by controlword bit 4 */
     S0(0x2200, REC, "Test move", 6),
-    FLD(0x2200, 1, REC, U8, RW, 0, F_MV_KIND, "Test move", "Kind (1 step, 2 sine, 3 trapezoid)", 1, 3, 1, ""),
+    FLD(0x2200, 1, REC, U8, RW, 0, F_MV_KIND, "Test move", "Kind (1 step, 2 sine, 3 trapezoid, 4 excitation)", 1, 4, 1, ""),
     FLD(0x2200, 2, REC, R64, RW, 0, F_MV_AMP, "Test move", "Amplitude or distance", -10, 10, 0, "m"),
     FLD(0x2200, 3, REC, R64, RW, 0, F_MV_FREQ, "Test move", "Frequency", 0, 1.0e4, 0, "Hz"),
     FLD(0x2200, 4, REC, R64, RW, 0, F_MV_VMAX, "Test move", "Speed limit", 0, 1.0e6, 0, "m/s"),

@@ -177,6 +177,7 @@ Refusal DriveService::start_move(const fr_move_t& m) {
     if (rc == FR_E_RANGE || rc == FR_E_NAN)
       r.reason += " (duration_s > 0 and at least one tick, |amplitude_m| <= 10, 0 < frequency_hz <= 1e4, v_max/a_max > 0)";
     if (rc == FR_E_STATE) r.reason += " (the axis must be enabled and not faulted)";
+    if (rc == FR_E_ARG && m.kind == FR_MOVE_EXCITE) r.reason += " (an excitation move needs ex_signal 1, 2 or 3)";
   }
   return r;
 }

@@ -339,6 +339,7 @@ class FirmwareNode {
       case lcmt_test_move::STEP: mv.kind = FR_MOVE_STEP; break;
       case lcmt_test_move::SINE: mv.kind = FR_MOVE_SINE; break;
       case lcmt_test_move::TRAPEZOID: mv.kind = FR_MOVE_TRAPEZOID; break;
+      case lcmt_test_move::EXCITE: mv.kind = FR_MOVE_EXCITE; break;
       default:
         ack(m.request_id, lcmt_drive_ack::START_MOVE, code_refusal(FR_E_ARG, "move.kind"));
         return;

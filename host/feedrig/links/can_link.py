@@ -84,7 +84,7 @@ _FAULT_NAMES = ["overcurrent", "following_error", "travel_limit", "nonfinite", "
 _LIMIT_NAMES = ["speed", "current", "voltage", "duty"]
 _STATES = ["disabled", "enabled", "running", "fault"]
 _TRACE_STATES = ["idle", "armed", "triggered", "done"]
-_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3}
+_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3, "excite": 4}
 _SIM_STATUS_TEXT = {0: "ok", 1: "refused", 2: "no actuation PDO from the drive in time",
                     3: "an actuation PDO for a later tick or another epoch", 4: "stopped: the drive faulted",
                     5: "stopped by STOP"}

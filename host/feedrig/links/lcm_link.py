@@ -49,7 +49,7 @@ MULTICAST_GROUP = "239.255.76.67"
 NO_MULTICAST_HINT = ("run as root: ip link set lo multicast on && "
                      f"ip route add {MULTICAST_GROUP}/32 dev lo")
 
-_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3}
+_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3, "excite": 4}
 _TYPES_PACKAGE = "feedrig_lcmtypes"
 
 # LCM command constants (lcmt_drive_command / lcmt_sim_control / lcmt_sim_reply)
