@@ -356,6 +356,23 @@ static int sensors_in(fr_axis_t *ax, const fr_sensors_t *in)
     return 1;
 }
 
+/* Kept out of line (and out of the tick's hot code): a measurement's reference is the
+ * held position, plus the excitation when it is added there. */
+#if defined(__GNUC__)
+__attribute__((noinline, cold))
+#endif
+static void reference_excite(fr_axis_t *ax)
+{
+    fr_cascade_t *c = &ax->c;
+    c->ref_m = ax->move_origin_m;
+    c->ref_vel_m_s = 0.0;
+    c->ref_acc_m_s2 = 0.0;
+    c->excitation = fr_excite_step(&ax->ex);
+    if (ax->ex_point == FR_EX_AT_POSITION) {
+        c->ref_m += c->excitation;
+    }
+}
+
 static void reference(fr_axis_t *ax)
 {
     fr_cascade_t *c = &ax->c;
@@ -371,14 +388,8 @@ static void reference(fr_axis_t *ax)
         c->ref_acc_m_s2 = 0.0;
         return;
     }
-    if (ax->ex_on) { /* hold, plus the excitation at its point */
-        c->ref_m = ax->move_origin_m;
-        c->ref_vel_m_s = 0.0;
-        c->ref_acc_m_s2 = 0.0;
-        c->excitation = fr_excite_step(&ax->ex);
-        if (ax->ex_point == FR_EX_AT_POSITION) {
-            c->ref_m += c->excitation;
-        }
+    if (ax->ex_on) {
+        reference_excite(ax);
         return;
     }
     fr_ref_t r;
@@ -452,6 +463,9 @@ static void record(fr_axis_t *ax)
 
 /* The measurement starts: the generator designed from the active ex_* parameters
  * (validated when staged) and rewound; the amplitude is the one of its point. */
+#if defined(__GNUC__)
+__attribute__((noinline, cold))
+#endif
 static void excite_start(fr_axis_t *ax)
 {
     const fr_params_t *p = &ax->params;

@@ -68,6 +68,8 @@ WINDOW = ("rectangular (boxcar) window of one excitation period per segment, no 
           "no detrending (linear detrending per segment with a loop open)")
 #: the loops settle this long at the start of each move before periods are averaged (by default)
 SETTLE_S = 0.2
+#: faults that mean the excitation was too large (the others, e.g. a lost sample, fail the run)
+_ENVELOPE_FAULTS = ("overcurrent", "following_error", "travel_limit", "nonfinite")
 #: capture capacity of the drive's trace [samples, all channels together]
 TRACE_CAPACITY = 65536
 
@@ -271,7 +273,7 @@ def plan_measurement(settings: FrfSettings, drive_params: Mapping[str, float]) -
 def measure(rig: Any, plan: Plan, *, progress: Callable[[str], None] | None = None) -> list[Any]:
     """Run the plan's excitation moves on an open rig (gains already set); the traces. A fault or
     a limit event (the excitation drove the axis into its envelope) raises FrfError."""
-    from feedrig.rig import ParamRefused
+    from feedrig.rig import DriveError, ParamRefused
 
     try:
         rig.set_params(plan.params)
@@ -285,10 +287,13 @@ def measure(rig: Any, plan: Plan, *, progress: Callable[[str], None] | None = No
                 progress(f"frf: move {k + 1} of {plan.tests} ({plan.periods_per_test} periods of "
                          f"{plan.period_ticks} ticks)")
             tr = rig.run(test, channels=plan.channels, decimation=plan.decimation)
-            if tr.faults or tr.metadata.get("limit_events"):
-                what = ", ".join([*tr.faults, *(f"{x} limit" for x in tr.metadata.get("limit_events") or [])])
+            envelope = [f for f in tr.faults if f in _ENVELOPE_FAULTS]
+            if envelope or tr.metadata.get("limit_events"):
+                what = ", ".join([*envelope, *(f"{x} limit" for x in tr.metadata.get("limit_events") or [])])
                 raise FrfError(f"amplitude: {plan.amplitude:g} {plan.amplitude_unit} drove the axis into its "
                                f"envelope ({what}); lower --amplitude")
+            if tr.faults:  # not the excitation's doing (a lost sample, the link): the run failed
+                raise DriveError(f"frf: the drive faulted during move {k + 1}: {', '.join(tr.faults)}")
             traces.append(tr)
     finally:
         rig.set_params({"ex_signal": 0.0})

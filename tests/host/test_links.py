@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import feedrig
+from feedrig import frf
 from feedrig.optim.space import PAPER_TABLE3
 from feedrig.rig import DriveError, ParamRefused, Rig, SineTest, StepTest, Trace, TraceError, open_rig
 
@@ -188,6 +189,43 @@ def test_pre_trigger_and_decimation(link: str) -> None:
         kw = dict(channels=["ref_m", "encoder_m", "i_cmd_a"], decimation=3, pre_trigger=10)
         test = StepTest(amplitude_m=0.05, duration_s=0.03)
         assert r.run(test, **kw).equal(ref.run(test, **kw))
+
+
+# ---- frequency response (the excitation move) --------------------------------------------------
+
+#: (rig, settings) of short measurements compared bit for bit between links
+FRF_CASES = {
+    "rigid-position-multisine": ("paper-rigid", frf.FrfSettings(loop="position", response="closed",
+                                                                resolution_hz=100.0, averages=2, settle_periods=1)),
+    "flexible-plant-prbs": ("paper-flexible", frf.FrfSettings(response="plant", signal="prbs", resolution_hz=100.0,
+                                                              averages=2, settle_periods=1, amplitude=0.5)),
+}
+
+
+def _frf_run(link: str, rig_name: str, settings: frf.FrfSettings) -> tuple[frf.Plan, list[Trace]]:
+    with _open(link, rig_name) as r:
+        r.set_gains(GAINS)
+        plan = frf.plan_measurement(settings, r.params())
+        traces = frf.measure(r, plan)
+        assert r.params()["ex_signal"] == 0.0  # the excitation switched off again
+    return plan, traces
+
+
+@pytest.mark.parametrize("case", list(FRF_CASES))
+def test_frf_measurement_equal_between_links(link: str, case: str) -> None:
+    """The excitation move gives the same traces, so the same estimate, on every link."""
+    rig_name, settings = FRF_CASES[case]
+    plan, traces = _frf_run(link, rig_name, settings)
+    ref_plan, ref = _frf_run("linked", rig_name, settings)
+    assert plan == ref_plan and len(traces) == len(ref) == plan.tests
+    for a, b in zip(traces, ref):
+        assert a.equal(b), f"{link}: the {case} trace differs from the linked rig's"
+        assert a.metadata["test"] == {"kind": "excite", "amplitude_m": 0.0,
+                                      "duration_s": plan.periods_per_test * plan.period_ticks * plan.tick_s}
+    assert np.ptp(traces[0]["excitation"]) > 0.0
+    e, er = frf.estimate(traces, plan), frf.estimate(ref, ref_plan)
+    for k in er.responses:
+        assert np.array_equal(e.responses[k], er.responses[k]), k
 
 
 # ---- trace read-back ----------------------------------------------------------------------
