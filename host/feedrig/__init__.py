@@ -10,7 +10,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from feedrig import metrics
+from feedrig import frf, metrics
 from feedrig.optim.space import Gains, PAPER_TABLE3
 from feedrig.rig import (
     DriveError,
@@ -29,7 +29,7 @@ from feedrig.rig import (
 )
 
 __all__ = [
-    "__version__", "metrics", "Gains", "PAPER_TABLE3", "DriveError", "FeedrigError", "LinkError",
+    "__version__", "frf", "metrics", "Gains", "PAPER_TABLE3", "DriveError", "FeedrigError", "LinkError",
     "ParamRefused", "Rig", "RigFileError", "SineTest", "StepTest", "Trace", "TraceError",
     "TrapezoidTest", "list_rigs", "open_rig",
 ]

@@ -240,6 +240,8 @@ def plan_measurement(settings: FrfSettings, drive_params: Mapping[str, float]) -
         # one capture cannot hold a period after the settling ones: record every D-th tick. Only the
         # multisine's spectrum lies wholly inside the band (its response too), so only it survives
         decimation = math.ceil((settle + 1) * period / cap)
+        while (settle + 1) * math.ceil(period / decimation) > cap:  # the period rounded up to whole samples
+            decimation += 1
         if s.signal != "multisine":
             raise FrfError(f"resolution_hz: {s.resolution_hz:g} Hz needs periods of {period} ticks, longer than a "
                            f"capture of {cap} samples holds; only the multisine can then be recorded decimated "
