@@ -433,11 +433,14 @@ class LinearModel:
         lv = b["Cv"] * b["Hv"] * g * px * b["D"] * b["Fv"]
         gv = b["Cv"] * b["Hv"] * g / (1.0 + lv)  # u_in per v_cmd
         lp = p["kp"] * p["kpf"] * b["Hp"] * gv * px
+        # a loop run every d ticks samples its setpoint: the closed loop and the sensitivity (against
+        # the setpoint as traced every tick) carry the hold once more (1 for d = 1)
+        hv, hp = b["Hv"], b["Hp"]
         return {
             "current.open": li, "current.closed": li / (1.0 + li), "current.sensitivity": 1.0 / (1.0 + li),
-            "speed.open": lv, "speed.closed": lv / (1.0 + lv), "speed.sensitivity": 1.0 / (1.0 + lv),
-            "position.open": lp, "position.closed": p["kp"] * b["Hp"] * gv * px / (1.0 + lp),
-            "position.sensitivity": 1.0 / (1.0 + lp),
+            "speed.open": lv, "speed.closed": hv * lv / (1.0 + lv), "speed.sensitivity": hv / (1.0 + lv),
+            "position.open": lp, "position.closed": hp * p["kp"] * hp * gv * px / (1.0 + lp),
+            "position.sensitivity": hp / (1.0 + lp),
             "plant.encoder_m_per_a": px * g, "plant.velocity_m_s_per_a": b["D"] * px * g,
             "plant.interferometer_m_per_a": pl["interferometer"] * g, "plant.current_a_per_a": pl["current"] * g,
         }
@@ -644,8 +647,9 @@ def plant_margins(model: LinearModel, f: FloatArray, plant_x_per_icmd: ComplexAr
     lv = b["Cv"] * b["Hv"] * plant_x_per_icmd * b["D"] * b["Fv"]
     gvpx = b["Cv"] * b["Hv"] * plant_x_per_icmd / (1.0 + lv)
     lp = p["kp"] * p["kpf"] * b["Hp"] * gvpx
-    loops = {"speed": (lv, lv / (1.0 + lv), 1.0 / (1.0 + lv)),
-             "position": (lp, p["kp"] * b["Hp"] * gvpx / (1.0 + lp), 1.0 / (1.0 + lp))}
+    hv, hp = b["Hv"], b["Hp"]
+    loops = {"speed": (lv, hv * lv / (1.0 + lv), hv / (1.0 + lv)),
+             "position": (lp, hp * p["kp"] * hp * gvpx / (1.0 + lp), hp / (1.0 + lp))}
     if plant_i_per_icmd is not None:
         ti = b["Fi"] * plant_i_per_icmd
         li = ti / (1.0 - ti)

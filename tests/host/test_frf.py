@@ -279,3 +279,18 @@ def test_margins_bad_csv_exit_2(text: str, reason: str, capsys: pytest.CaptureFi
     p.write_text(text)
     rc, _, err = _cli(["margins", "--rig", "paper-rigid", "--gains", "non_optimized", "--plant-frf", str(p)], capsys)
     assert rc == 2 and reason in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_speed_loop_divider_in_the_model() -> None:
+    """A speed loop run every 2nd tick (its output held, its setpoint sampled): the model's averaging
+    hold gives the measured responses within 0.5 dB and 3 degrees up to 2 kHz."""
+    over = {"speed_div": 2.0, "aw_tt_speed_s": 1e-3}
+    with open_rig("paper-rigid", seed=1) as rig:
+        rig.set_gains(GAINS)
+        rig.set_params(over)
+        plan = frf.plan_measurement(frf.FrfSettings(loop="speed", response="closed", resolution_hz=RES_HZ,
+                                                    averages=2, band_hz=(40.0, 2000.0)), rig.params())
+        est = frf.estimate(frf.measure(rig, plan), plan)
+    r = frf.LinearModel(resolve_rig("paper-rigid"), GAINS, params=over).responses(est.frequency_hz)
+    for resp in ("open", "closed", "sensitivity"):
+        _agree(est.frequency_hz, est.responses[resp], est.coherence[resp], r[f"speed.{resp}"], f"speed_div 2 {resp}")
