@@ -131,7 +131,7 @@ int32_t fr_excite_design(fr_excite_t *ex, fr_ex_signal_t signal, double amplitud
                 k = lo + j;
             } else { /* log-spaced, strictly increasing, ending at hi */
                 const double f = m > 1u ? (double)j / (double)(m - 1u) : 0.0;
-                k = (uint32_t)floor((double)lo * pow((double)hi / (double)lo, f) + 0.5);
+                k = (uint32_t)floor((double)lo * exp(f * log((double)hi / (double)lo)) + 0.5);
                 if (j > 0u && k <= prev) {
                     k = prev + 1u;
                 }

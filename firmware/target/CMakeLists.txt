@@ -31,11 +31,15 @@ include(${FEEDRIG_SOURCE_DIR}/cmake/FeedrigWarnings.cmake)
 
 # The core, with the host's flags: C11, -O2, the firmware warning set as errors.
 add_library(feedrig_firmware STATIC ${FEEDRIG_FIRMWARE_SOURCES})
-target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include)
+target_include_directories(feedrig_firmware PUBLIC ${FEEDRIG_SOURCE_DIR}/firmware/include
+                           ${FEEDRIG_SOURCE_DIR}/transport/include)  # fr_io.h moved to the transport layer
 feedrig_firmware_warnings(feedrig_firmware)
 # -fcallgraph-info=su: each object's call graph with stack frames (the size report
 # takes the tick's worst-case stack from it)
 target_compile_options(feedrig_firmware PRIVATE -O2 -fcallgraph-info=su)
+# the frequency-response multisine at 8 lines here (48 bytes of axis state each; the host
+# build has 1024): PUBLIC, so every program sees the core's fr_axis_t (docs/target.md)
+target_compile_definitions(feedrig_firmware PUBLIC FR_EX_MAX_LINES=8u)
 
 # Every program below links the same test-side code with the same warnings.
 function(feedrig_target_program name)
@@ -68,7 +72,8 @@ target_link_options(footprint PRIVATE --specs=nosys.specs)
 
 # sizeof(fr_axis_t) and its trace buffer on this ABI, for the size report.
 add_library(ram_probe OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/ram_probe.c)
-target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include)
+target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include
+                           ${FEEDRIG_SOURCE_DIR}/transport/include)
 feedrig_firmware_warnings(ram_probe)
 
 # Where the size report finds what it reads (no paths to guess).

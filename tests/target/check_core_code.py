@@ -9,7 +9,9 @@ Two checks on the target build's firmware core objects (build/target):
     (exact / correctly rounded by IEEE 754 on every conforming libm), exp
     (parameter derivation only: tests/target/compare_traces.py compares the
     derived coefficients bit for bit), sin and cos (sine moves only; newlib's and
-    glibc's differ in the last bit for some arguments, see docs/target.md),
+    glibc's differ in the last bit for some arguments, see docs/target.md), log
+    (and exp and sin per tick: the frequency-response excitation only, not claimed
+    bit for bit against the host either),
     and the ARM EABI run-time helpers of libgcc (__aeabi_*: integer division, and
     on a part without a double-precision FPU such as the Cortex-M4F, software
     double arithmetic and conversions, which round correctly as IEEE 754 says).
@@ -25,7 +27,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ALLOWED = {"memcpy", "memset", "strcmp", "floor", "sqrt", "exp", "sin", "cos"}
+ALLOWED = {"memcpy", "memset", "strcmp", "floor", "sqrt", "exp", "sin", "cos", "log"}
 RUNTIME = re.compile(r"^__aeabi_\w+$")  # libgcc's EABI helpers
 FUSED = re.compile(r"\bv(fma|fms|fnma|fnms)\.f(32|64)\b")
 

@@ -33,7 +33,11 @@
 extern "C" {
 #endif
 
+/* Multisine lines at most (48 bytes of axis state each); a small target may build with
+ * -DFR_EX_MAX_LINES=n (the Cortex-M build: 8, see docs/target.md), as FR_TRACE_CAPACITY. */
+#ifndef FR_EX_MAX_LINES
 #define FR_EX_MAX_LINES 1024u
+#endif
 #define FR_EX_PRBS_MIN_ORDER 3u
 #define FR_EX_PRBS_MAX_ORDER 24u
 
