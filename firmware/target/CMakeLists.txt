@@ -42,6 +42,9 @@ feedrig_firmware_warnings(feedrig_firmware)
 # ccache restores the object from its cache but not this side output.
 target_compile_options(feedrig_firmware PRIVATE -O2 -fcallgraph-info=su)
 set_target_properties(feedrig_firmware PROPERTIES C_COMPILER_LAUNCHER "")
+# the frequency-response multisine at 8 lines here (48 bytes of axis state each; the host
+# build has 1024): PUBLIC, so every program sees the core's fr_axis_t (docs/target.md)
+target_compile_definitions(feedrig_firmware PUBLIC FR_EX_MAX_LINES=8u)
 
 # Every program below links the same test-side code with the same warnings.
 function(feedrig_target_program name)
