@@ -77,7 +77,8 @@ target_link_options(footprint PRIVATE --specs=nosys.specs)
 
 # sizeof(fr_axis_t) and its trace buffer on this ABI, for the size report.
 add_library(ram_probe OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/ram_probe.c)
-target_include_directories(ram_probe PRIVATE ${FEEDRIG_FIRMWARE_INCLUDES})
+# the core's usage requirements (include folders, FR_EX_MAX_LINES): the same fr_axis_t
+target_link_libraries(ram_probe PRIVATE feedrig_firmware)
 feedrig_firmware_warnings(ram_probe)
 
 # Where the size report finds what it reads (no paths to guess).
