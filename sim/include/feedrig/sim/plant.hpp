@@ -1,5 +1,5 @@
 // feedrig plant: the time-domain model of the feed axis that the firmware drives
-// once per tick through fr_sensors_t / fr_actuation_t (firmware/include/feedrig/fr_io.h).
+// once per tick through fr_sensors_t / fr_actuation_t (transport/include/feedrig/fr_io.h).
 //
 // Model (all along X; modal coordinates q of a mass-normalised ModalModel):
 //   q''      = -D q' - Omega^2 q - c_v phi_g (phi_g . q')
