@@ -378,6 +378,9 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
   cur_sigma_ = cs.noise_sigma_a;
   cur_res_ = cs.resolution_a;
   cur_sensed_ = cur_sigma_ > 0.0 || cur_res_ > 0.0 || cur_delay_ > 0;
+  hist_on_ = enc_delay_ > 0 || cur_sensed_;
+  ripple_on_ = ripple_a_ > 0.0 || ripple_kr_ > 0.0;
+  force_inputs_ = ripple_on_ || coulomb_n_ > 0.0 || lugre_;
   ripple_phase_ = mo.ripple_phase_rad;
   enc_res_ = cfg_.encoder.resolution_m;
   ifm_res_ = cfg_.interferometer.resolution_m;
@@ -414,7 +417,7 @@ void Plant::reset(std::uint64_t seed) {
 // The newest raw encoder position and current reading into the rings (only
 // when a latency or current sensing is configured: the paper rigs skip it).
 void Plant::record_sensors() {
-  if (enc_delay_ == 0 && !cur_sensed_) return;
+  if (!hist_on_) return;
   hist_pos_ = (hist_pos_ + 1) % kHist;
   enc_hist_[hist_pos_] = encoder_raw_m_;
   if (cur_sensed_) {
@@ -456,24 +459,24 @@ void Plant::step(const fr_actuation_t& act) {
     x_[ii + 1] = 0.0;  // ... and no inverter output
   }
   u[1] = f_ext_;
-  u[2] = ripple_a_ > 0.0 ? ripple_a_ * std::sin(ripple_k_ * motor_position_m() + ripple_phase_)
-                         : 0.0;
-  if (ripple_kr_ > 0.0) u[2] += ripple_kr_ * x_[ii] * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
+  u[2] = 0.0;
   u[3] = 0.0;
-
-  if (coulomb_n_ > 0.0) {
-    const StateVector& cva = on ? cv_ad_on_ : cv_ad_off_;
-    const InputVector& cvb = on ? cv_bd_on_ : cv_bd_off_;
-    const double v_free = cva.dot(x_) + cvb.head<3>().dot(u.head<3>());
-    u[3] = std::clamp(-v_free / cvb[3], -coulomb_n_, coulomb_n_);
-  }
-  if (lugre_) {
-    const StateVector& cxa = on ? cx_ad_on_ : cx_ad_off_;
-    const InputVector& cxb = on ? cx_bd_on_ : cx_bd_off_;
-    const double x_free = cxa.dot(x_) + cxb.head<3>().dot(u.head<3>());
-    const double x_start = dot_in_order(phi_guide_, x_.data(), n_);
-    const double v_start = dot_in_order(phi_guide_, x_.data() + n_, n_);
-    u[3] = -lugre_force(x_start, v_start, x_free, cxb[3]);
+  if (force_inputs_) {  // one test for the paper rigs, which have none of these
+    // detent A sin(...) plus the thrust ripple k_r i sin(...) (k_r = 0: exactly A sin)
+    if (ripple_on_) u[2] = (ripple_a_ + ripple_kr_ * x_[ii]) * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
+    if (coulomb_n_ > 0.0) {
+      const StateVector& cva = on ? cv_ad_on_ : cv_ad_off_;
+      const InputVector& cvb = on ? cv_bd_on_ : cv_bd_off_;
+      const double v_free = cva.dot(x_) + cvb.head<3>().dot(u.head<3>());
+      u[3] = std::clamp(-v_free / cvb[3], -coulomb_n_, coulomb_n_);
+    } else if (lugre_) {
+      const StateVector& cxa = on ? cx_ad_on_ : cx_ad_off_;
+      const InputVector& cxb = on ? cx_bd_on_ : cx_bd_off_;
+      const double x_free = cxa.dot(x_) + cxb.head<3>().dot(u.head<3>());
+      const double x_start = dot_in_order(phi_guide_, x_.data(), n_);
+      const double v_start = dot_in_order(phi_guide_, x_.data() + n_, n_);
+      u[3] = -lugre_force(x_start, v_start, x_free, cxb[3]);
+    }
   }
   last_coulomb_n_ = u[3];
 
@@ -481,12 +484,12 @@ void Plant::step(const fr_actuation_t& act) {
   // kernel that reads the voltage alone, bit for bit what the full one gives
   // (see step_kernel). Chosen on the configuration, not on this tick's values,
   // so the branch does not flip between two large kernels in a moving rig.
-  const bool no_force = ripple_a_ <= 0.0 && ripple_kr_ <= 0.0 && coulomb_n_ <= 0.0 && !lugre_ && f_ext_ == 0.0;
+  const bool no_force = !force_inputs_ && f_ext_ == 0.0;
   const detail::StepKernel k = no_force ? kernel_v_ : kernel_all_;
   k((on ? pk_on_ : pk_off_).m.data(), x_.data(), u.data(), x_.data());
   if (no_lag_ && on) x_[ii + 1] = u[0];
   encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);
-  record_sensors();
+  if (hist_on_) record_sensors();
 
   ++tick_;
   if (--ifm_countdown_ == 0) {  // tick_ % divider == 0, without a 64-bit division per tick

@@ -194,9 +194,13 @@ class Plant {
     fr_sensors_t s{};
     s.tick = static_cast<std::uint32_t>(tick_);
     s.valid = 1;
-    s.encoder_pos_m = enc_delay_ ? quantise(enc_hist_[(hist_pos_ + kHist - enc_delay_) % kHist], enc_res_)
-                                 : quantise(encoder_raw_m_, enc_res_);
-    s.current_a = cur_sensed_ ? cur_hist_[(hist_pos_ + kHist - cur_delay_) % kHist] : x_[2 * n_];
+    if (hist_on_) {  // latency or current sensing configured
+      s.encoder_pos_m = quantise(enc_hist_[(hist_pos_ + kHist - enc_delay_) % kHist], enc_res_);
+      s.current_a = cur_sensed_ ? cur_hist_[(hist_pos_ + kHist - cur_delay_) % kHist] : x_[2 * n_];
+    } else {
+      s.encoder_pos_m = quantise(encoder_raw_m_, enc_res_);
+      s.current_a = x_[2 * n_];
+    }
     s.aux_pos_m = aux_;
     s.bus_voltage_v = vbus_;
     return s;
@@ -317,6 +321,9 @@ class Plant {
   std::uint32_t hist_pos_ = 0;  // index of the newest entry
   std::uint32_t enc_delay_ = 0, cur_delay_ = 0;
   bool cur_sensed_ = false;     // current noise, quantisation or latency on
+  bool hist_on_ = false;        // enc_delay_ > 0 || cur_sensed_
+  bool ripple_on_ = false;      // detent or current ripple on
+  bool force_inputs_ = false;   // ripple or friction: the force inputs are computed
   double cur_sigma_ = 0.0, cur_res_ = 0.0;
   double ripple_kr_ = 0.0;      // thrust ripple per ampere
   double u_max_v_ = 0.0;        // modulation_factor * V_bus
