@@ -74,6 +74,7 @@ target_link_options(footprint PRIVATE --specs=nosys.specs)
 add_library(ram_probe OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/ram_probe.c)
 target_include_directories(ram_probe PRIVATE ${FEEDRIG_SOURCE_DIR}/firmware/include
                            ${FEEDRIG_SOURCE_DIR}/transport/include)
+target_compile_definitions(ram_probe PRIVATE FR_EX_MAX_LINES=8u)  # as the core here (above)
 feedrig_firmware_warnings(ram_probe)
 
 # Where the size report finds what it reads (no paths to guess).
