@@ -167,7 +167,7 @@ def float_option(name: str, lo: float | None = None, hi: float | None = None, *,
 
 #: options that name an output directory / file (checked by main() before anything runs)
 OUTPUT_DIR_OPTIONS = ("out",)
-OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export")
+OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export", "nyquist", "csv_out")
 
 
 def _probe_dir(d: Path) -> str | None:

@@ -33,6 +33,8 @@ BASE: dict[str, list[str]] = {
     "rig": ["rig", "up", "--link", "lcm"],
     "joint-id": ["joint-id", "--rig", "paper-flexible", "--band-hz", "100,150", "--mass-kg", "10"],
     "demo": ["demo", "--no-tune", "--link", "linked"],
+    "frf": ["frf", "--gains", "non_optimized", "--rig", "paper-rigid"],
+    "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
 }
 
 
@@ -85,6 +87,15 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
        ("--load-kg", ["--load-kg", "nan"]), ("--at", ["--at", "bogus"])],
     "demo": _num("--amplitude", "0", HUGE) + _num("--duration", "0", "-1", HUGE)
     + _num("--population", "0", "3", "-1") + _num("--generations", "-1"),
+    "frf": _num("--amplitude", "0", "-1") + _num("--resolution-hz", "0", "-1", HUGE)
+    + _num("--averages", "1", "-1", "1e9", "2.5") + _num("--settle-periods", "0", "-1", "1e9")
+    + [("--band-hz", ["--band-hz", v]) for v in ("nan,100", "100,50", "-1,100", "abc")]  # above Nyquist: test_frf (the rig gives the tick)
+    + [("--loop", ["--loop", "bogus"]), ("--response", ["--response", "bogus"]),
+       ("--signal", ["--signal", "bogus"]), ("--plot", ["--plot", "/nonexistent_dir/x.png"]),
+       ("--nyquist", ["--nyquist", "/proc/x.png"]), ("--csv-out", ["--csv-out", "/nonexistent_dir/x.csv"]),
+       ("--gains", ["--gains", "no_such_set"])],
+    "margins": [("--plant-frf", ["--plant-frf", "/nonexistent_dir/p.csv"]), ("--plant-frf", ["--plant-frf", "{dir}"]),
+                ("--gains", ["--gains", "nan,1,1,1,1"])],
 }
 for _cmd in CASES:
     if _cmd != "joint-id":  # joint-id has no --seed / --rig of the common options

@@ -131,17 +131,7 @@ def run(args: argparse.Namespace) -> int:
     for k in ("space", "travel_window", "payloads"):
         rec["arguments"].pop(k, None)
     write_json(out / "run.json", rec)
-    with open(out / "compare_runs.csv", "w", newline="") as f:
-        cols = ["algorithm", "seed", "best_fitness", "evaluations", "generations", "stop_reason",
-                "ki", "ti_s", "kv", "tv_s", "kp"]
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        for r in per_run:
-            row = {k: r[k] for k in cols[:6]}
-            row["best_fitness"] = repr(float(r["best_fitness"]))
-            row.update(r["best_gains"] or {})
-            w.writerow(row)
-    write_json(out / "compare_runs.json", per_run)
+    _write_runs(out, per_run)
     plot_compare(best, curves, out / "compare.png", reach=reach,
                  title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
     result["files"] = ["run.json", "compare_runs.csv", "compare_runs.json", "compare.png", "result.json"]

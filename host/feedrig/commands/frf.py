@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from feedrig.cli import add_common, emit, parse_float_list, parse_gains, rig_from_args
+from feedrig.cli import UsageError, add_common, emit, float_option, int_option, parse_float_list, parse_gains, rig_from_args
 from feedrig.commands._common import run_record, table
 
 
@@ -23,8 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                     "loop signals, H1 estimates with coherence (rectangular window of one excitation period, "
                     "averaged over periods and moves). --model computes the same response from the rig's linear "
                     "model and the firmware's discrete controller instead (docs/frf.md).")
-    p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP",
-                   help="the five gains, or a Table 3 name")
+    p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP|NAME|FILE.json",
+                   help="the five gains, a Table 3 name (non_optimized, ga_control_model, aga_rigid_flexible), "
+                        "or a gains JSON file (a tune's best_gains.json)")
     p.add_argument("--loop", choices=["position", "speed", "current"], default="position",
                    help="the loop (default position)")
     p.add_argument("--response", choices=["plant", "open", "closed", "sensitivity"], default="closed",
@@ -35,13 +36,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--band-hz", metavar="LO,HI", default=None,
                    help="excitation band [Hz] (default: twice the resolution to 0.45 of the loop's sample rate, "
                         "at most 5 kHz)")
-    p.add_argument("--amplitude", type=float, default=None, metavar="A",
+    p.add_argument("--amplitude", type=float_option("--amplitude", 0.0, None, lo_open=True), default=None, metavar="A",
                    help="excitation amplitude in the injection point's unit: A (plant, current loop), m/s (speed "
                         "loop), m (position loop); default 1 A, 0.002 m/s, 1e-5 m")
-    p.add_argument("--resolution-hz", type=float, default=5.0, metavar="HZ",
+    p.add_argument("--resolution-hz", type=float_option("--resolution-hz", 0.0, 1.0e4, lo_open=True, unit="Hz"), default=5.0,
+                   metavar="HZ",
                    help="frequency resolution: one excitation period is 1/HZ s (default 5)")
-    p.add_argument("--averages", type=int, default=3, metavar="N", help="periods averaged (default 3, at least 2)")
-    p.add_argument("--settle-periods", type=int, default=None, metavar="N",
+    p.add_argument("--averages", type=int_option("--averages", 2, 1000), default=3, metavar="N", help="periods averaged (default 3, at least 2)")
+    p.add_argument("--settle-periods", type=int_option("--settle-periods", 1, 100), default=None, metavar="N",
                    help="periods dropped at the start of each move while the loops settle (default: those of "
                         "the first 0.2 s, at least 1)")
     p.add_argument("--open-loops", choices=["none", "position", "speed"], default="none",
@@ -62,9 +64,15 @@ def _settings(args: argparse.Namespace) -> Any:
     if args.band_hz is not None:
         lo, hi = parse_float_list(args.band_hz, "--band-hz", 2)
         band = (lo, hi)
-    return FrfSettings(loop=args.loop, response=args.response, signal=args.signal, band_hz=band,
-                       amplitude=args.amplitude, resolution_hz=args.resolution_hz, averages=args.averages,
-                       settle_periods=args.settle_periods, open_loops=args.open_loops)
+    try:
+        return FrfSettings(loop=args.loop, response=args.response, signal=args.signal, band_hz=band,
+                           amplitude=args.amplitude, resolution_hz=args.resolution_hz, averages=args.averages,
+                           settle_periods=args.settle_periods, open_loops=args.open_loops)
+    except ValueError as e:  # FrfError names the settings field: say the option the user typed
+        field, sep, rest = str(e).partition(": ")
+        if sep and field.isidentifier():
+            raise UsageError(f"--{field.replace('_', '-')}: {rest}") from None
+        raise UsageError(str(e)) from None
 
 
 def _db(h: np.ndarray) -> np.ndarray:

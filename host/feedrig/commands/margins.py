@@ -19,8 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                     "position (CSV columns frequency_hz, magnitude_db re 1 m/A, phase_deg; e.g. from `feedrig frf "
                     "--response plant --csv-out` or a real drive's tool), closed by the firmware's speed and "
                     "position loops with the rig's tick, filters and dividers (docs/frf.md).")
-    p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP",
-                   help="the five gains, or a Table 3 name")
+    p.add_argument("--gains", required=True, type=parse_gains, metavar="KI,TI,KV,TV,KP|NAME|FILE.json",
+                   help="the five gains, a Table 3 name (non_optimized, ga_control_model, aga_rigid_flexible), "
+                        "or a gains JSON file (a tune's best_gains.json)")
     p.add_argument("--plant-frf", metavar="FILE.csv", default=None,
                    help="a measured plant response instead of the model's plant")
     add_common(p)
