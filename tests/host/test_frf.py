@@ -241,11 +241,11 @@ def test_margins_from_a_measured_plant_csv(capsys: pytest.CaptureFixture[str], t
 
 
 @pytest.mark.parametrize("argv, reason", [
-    (["--band-hz", "0,100"], "band_hz"),
+    (["--band-hz", "0,100"], "--band-hz"),
     (["--band-hz", "100,10000"], "Nyquist"),
     (["--band-hz", "100,nan"], "--band-hz"),
     (["--amplitude", "-1"], "amplitude"),
-    (["--resolution-hz", "0"], "resolution_hz"),
+    (["--resolution-hz", "0"], "--resolution-hz"),
     (["--rig", "realistic", "--response", "plant", "--amplitude", "25"], "envelope"),
     (["--signal", "prbs", "--resolution-hz", "0.5"], "resolution_hz"),
 ])
