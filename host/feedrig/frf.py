@@ -446,7 +446,7 @@ class LinearModel:
         }
 
     def response(self, loop: str, response: str, f_hz: FloatArray) -> ComplexArray:
-        key = f"plant.encoder_m_per_a" if response == "plant" else f"{loop}.{response}"
+        key = "plant.encoder_m_per_a" if response == "plant" else f"{loop}.{response}"
         return self.responses(f_hz)[key]
 
     def nyquist_hz(self) -> float:

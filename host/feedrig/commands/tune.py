@@ -4,7 +4,6 @@ inside a safety envelope, on one or several payloads, on several worker rigs."""
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
