@@ -15,7 +15,9 @@
    mlockall; timer slack 1 ns; absolute clock_nanosleep); beside it, at each rate and for
    as long, the plain C timer loop (build/bench/realtime/rt_timer: the same setup, no
    link), the floor the machine itself sets (a VM whose vCPUs are descheduled misses
-   there too).
+   there too), and under it the same thread spinning on the clock for the same time
+   (`rt_timer --spin 1`): the times it was off the CPU longer than a period, which no
+   wait strategy can hide, with the steal time the kernel counted.
 
     .venv/bin/python bench/lcm/lcm_bench.py [--rig paper-rigid] [--ticks 200000] [--reps 3]
         [--rt-seconds 60] [--rt-rates 1000,2000,5000,10000] [--rt-priority 50] [--no-rt] [--rt-only] [--json]
@@ -63,12 +65,14 @@ def pingpong(n: int, url: str) -> dict[str, Any]:
         pong.wait(5)
 
 
-def c_timer(hz: float, seconds: float, fifo: int) -> dict[str, Any]:
-    """The plain C timer loop (bench/realtime/rt_timer.c) with the pair's real-time setup."""
+def c_timer(hz: float, seconds: float, fifo: int, spin: bool = False) -> dict[str, Any]:
+    """The plain C timer loop (bench/realtime/rt_timer.c) with the pair's real-time setup; with
+    `spin`, the same thread spinning on the clock instead (the stalls the machine itself imposes)."""
     exe = procs.build_dir() / "bench" / "realtime" / "rt_timer"
     if not os.access(exe, os.X_OK):
         raise SystemExit(f"lcm_bench: {exe} is not built; run `make setup`")
-    r = subprocess.run([str(exe), "--hz", repr(hz), "--seconds", repr(seconds), "--fifo", str(fifo)],
+    r = subprocess.run([str(exe), "--hz", repr(hz), "--seconds", repr(seconds), "--fifo", str(fifo),
+                        "--spin", "1" if spin else "0"],
                        capture_output=True, text=True, timeout=seconds * 3 + 30)
     if r.returncode != 0:
         raise SystemExit(f"lcm_bench: rt_timer failed: {r.stderr.strip()}")
@@ -157,12 +161,13 @@ def main() -> int:
         res["lockstep_over_pingpong"] = res["lockstep_ticks_per_s"] / res["pingpong_round_trips_per_s"]
     res["load_avg"] = os.getloadavg()
     if not a.no_rt:
-        rt, timers = [], []
+        rt, timers, spins = [], [], []
         best = best_c = None
         c_ok = True
         for hz in (float(x) for x in a.rt_rates.split(",")):
             r = realtime(a.rig, hz, a.rt_seconds, a.rt_priority)
             c = c_timer(hz, a.rt_seconds, a.rt_priority)  # the same rate, as long: the machine's own floor
+            spins.append(c_timer(hz, a.rt_seconds, a.rt_priority, spin=True))  # the floor under the timer
             rt.append(r)
             timers.append(c)
             if c["late"] == 0 and c_ok:
@@ -174,6 +179,7 @@ def main() -> int:
             best = hz
         res["realtime"] = rt
         res["c_timer"] = timers
+        res["c_spin"] = spins
         res["realtime_max_hz_without_miss"] = best
         res["c_timer_max_hz_without_miss"] = best_c
     if a.json:
@@ -189,7 +195,7 @@ def main() -> int:
               f"({res['message_bytes'][0]} / {res['message_bytes'][1]} byte messages)")
         print(f"lockstep / ping-pong  {100 * res['lockstep_over_pingpong']:.1f} %  (goal >= 80 %)")
     if not a.json and "realtime" in res:
-        for r, c in zip(res["realtime"], res["c_timer"]):
+        for r, c, sp in zip(res["realtime"], res["c_timer"], res["c_spin"]):
             print(f"lcm_realtime {r['hz']:.0f} Hz for {a.rt_seconds:g} s ({r['sched'][0]}, memory "
                   f"{'locked' if all(r['memory_locked']) else 'not locked'}): misses plant {r['plant_deadline_misses']}"
                   f" drive {r['drive_deadline_misses']}, lateness p50/p99/max "
@@ -199,6 +205,9 @@ def main() -> int:
             print(f"c_timer {c['hz']:.0f} Hz for {c['seconds']:g} s ({c['sched']}, plain C loop, no link): late "
                   f"{c['late']} of {c['ticks']}, lateness p50/p99/max {c['lateness_p50_us']:.1f}/"
                   f"{c['lateness_p99_us']:.1f}/{c['lateness_max_us']:.1f} us")
+            print(f"c_spin {sp['spin_seconds']:g} s ({sp['sched']}, a thread that never sleeps): off the CPU "
+                  f"longer than {sp['deadline_us']:.0f} us {sp['stalls']} times ({sp['stalled_ms']:.1f} ms in all, "
+                  f"longest {sp['stall_max_us']:.0f} us); steal time the kernel counted over it {sp['steal_ms']:.0f} ms")
         print(f"lcm_realtime_max_hz_without_miss {res['realtime_max_hz_without_miss']} (held {a.rt_seconds:g} s; "
               f"c_timer beside it: {res['c_timer_max_hz_without_miss']}; load average "
               f"{res['load_avg'][0]:.2f}, {os.cpu_count()} CPUs)")

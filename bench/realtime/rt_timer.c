@@ -6,7 +6,16 @@
  * CLOCK_MONOTONIC; it counts wake-ups later than --deadline-us (default one period)
  * behind their release, and prints one JSON line.
  *
- *   rt_timer --hz HZ --seconds S [--fifo PRIO] [--cpu N] [--deadline-us US]
+ * --spin 1 measures the floor under the timer: the same thread never sleeps but
+ * reads CLOCK_MONOTONIC in a tight loop, and counts the gaps between two reads
+ * longer than the deadline. A spinning SCHED_FIFO thread leaves the CPU only when
+ * the kernel or the hypervisor takes it, so each such gap is a stall that no wait
+ * strategy of the rig can hide. It spins in bursts of 400 ms followed by 100 ms of
+ * sleep, below the kernel's real-time throttling budget (sched_rt_runtime_us, 95 %
+ * of each second by default), so the throttle itself is never measured; the steal
+ * time the kernel accounts (/proc/stat) over the run is printed beside it.
+ *
+ *   rt_timer --hz HZ --seconds S [--fifo PRIO] [--cpu N] [--deadline-us US] [--spin 0|1]
  */
 #include <errno.h>
 #include <math.h>
@@ -45,6 +54,18 @@ static double quantile_us(uint64_t n, double q, double max_us)
     return max_us;
 }
 
+/* Steal time of all CPUs in ms so far (/proc/stat "cpu" line, field 8), or -1. */
+static double steal_ms(void)
+{
+    FILE *f = fopen("/proc/stat", "r");
+    if (f == NULL) return -1.0;
+    unsigned long long v[8] = {0};
+    const int got = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3], &v[4],
+                           &v[5], &v[6], &v[7]);
+    fclose(f);
+    return got == 8 ? (double)v[7] * 10.0 : -1.0; /* USER_HZ 100 */
+}
+
 static double arg_num(const char *name, const char *v, double lo, double hi)
 {
     char *end = NULL;
@@ -60,15 +81,17 @@ static double arg_num(const char *name, const char *v, double lo, double hi)
 int main(int argc, char **argv)
 {
     double hz = 1000.0, seconds = 10.0, deadline_us = 0.0;
-    int fifo = 0, cpu = -1;
+    int fifo = 0, cpu = -1, spin = 0;
     for (int i = 1; i + 1 < argc; i += 2) {
         if (strcmp(argv[i], "--hz") == 0) hz = arg_num("--hz", argv[i + 1], 1.0, 1.0e6);
         else if (strcmp(argv[i], "--seconds") == 0) seconds = arg_num("--seconds", argv[i + 1], 0.001, 86400.0);
         else if (strcmp(argv[i], "--fifo") == 0) fifo = (int)arg_num("--fifo", argv[i + 1], 0, 99);
         else if (strcmp(argv[i], "--cpu") == 0) cpu = (int)arg_num("--cpu", argv[i + 1], 0, 4095);
         else if (strcmp(argv[i], "--deadline-us") == 0) deadline_us = arg_num("--deadline-us", argv[i + 1], 1, 1e7);
+        else if (strcmp(argv[i], "--spin") == 0) spin = (int)arg_num("--spin", argv[i + 1], 0, 1);
         else {
-            fprintf(stderr, "usage: rt_timer --hz HZ --seconds S [--fifo PRIO] [--cpu N] [--deadline-us US]\n");
+            fprintf(stderr, "usage: rt_timer --hz HZ --seconds S [--fifo PRIO] [--cpu N] [--deadline-us US] "
+                            "[--spin 0|1]\n");
             return 2;
         }
     }
@@ -99,6 +122,39 @@ int main(int argc, char **argv)
     const int64_t period = (int64_t)llround(1e9 / hz);
     const int64_t deadline = deadline_us > 0 ? (int64_t)llround(deadline_us * 1e3) : period;
     const uint64_t n = (uint64_t)llround(hz * seconds);
+    if (spin) {
+        const double steal0 = steal_ms();
+        const int64_t burst = 400000000LL, rest = 100000000LL;
+        const int64_t total = (int64_t)llround(seconds * 8e8); /* spinning time: 80 % of the run */
+        int64_t spun = 0, stalled = 0, max_gap = 0;
+        uint64_t stalls = 0, reads = 0;
+        while (spun < total) {
+            const int64_t start = now_ns();
+            int64_t prev = start, t = start;
+            while (t - start < burst && spun + (t - start) < total) {
+                t = now_ns();
+                const int64_t gap = t - prev;
+                ++reads;
+                if (gap > max_gap) max_gap = gap;
+                if (gap > deadline) {
+                    ++stalls;
+                    stalled += gap;
+                }
+                prev = t;
+            }
+            spun += t - start;
+            const struct timespec pause = {0, (long)rest};
+            nanosleep(&pause, NULL);
+        }
+        const double steal1 = steal_ms();
+        printf("{\"mode\": \"spin\", \"spin_seconds\": %.3f, \"sched\": \"%s\", \"memory_locked\": %s, \"cpu\": %d, "
+               "\"deadline_us\": %.3f, \"reads\": %llu, \"stalls\": %llu, \"stalled_ms\": %.3f, \"stall_max_us\": %.2f, "
+               "\"steal_ms\": %.1f}\n",
+               (double)spun * 1e-9, sched, locked ? "true" : "false", cpu, (double)deadline * 1e-3,
+               (unsigned long long)reads, (unsigned long long)stalls, (double)stalled * 1e-6, (double)max_gap * 1e-3,
+               steal0 >= 0 && steal1 >= 0 ? steal1 - steal0 : -1.0);
+        return 0;
+    }
     const int64_t t0 = now_ns() + 1000000;
     uint64_t late = 0;
     double max_us = 0.0;
