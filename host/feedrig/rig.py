@@ -26,6 +26,7 @@ from typing import Any, Iterator, Mapping, Protocol, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from feedrig.trace_csv import read_trace_csv
 from feedrig.optim.space import GENE_NAMES, Gains
 
 __all__ = [
@@ -217,6 +218,8 @@ class Trace:
     metadata: dict[str, Any] = field(default_factory=dict)
     faults: list[str] = field(default_factory=list)
     tick_s: float = 0.0  #: the base tick [s]; sample k is at tick first_tick + k * decimation
+    #: the time of each sample [s] where it was read rather than recorded (``from_csv``)
+    sample_times_s: FloatArray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -225,6 +228,8 @@ class Trace:
     @property
     def t_s(self) -> FloatArray:
         """Time of each sample from the trigger (the move's start) [s]."""
+        if self.sample_times_s is not None:
+            return self.sample_times_s
         k = np.arange(self.n_samples, dtype=np.float64)
         if self.tick_s > 0.0:
             # ticks are uint32 on the drive: take the difference modulo 2^32, signed
@@ -243,6 +248,17 @@ class Trace:
         names = ["t_s", *self.channels]
         data = np.column_stack([self.t_s, *self.channels.values()])
         np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike[str]) -> Trace:
+        """A trace read back from CSV: the project's own (``to_csv``, bit for bit) or the
+        generic measured layout (``time_s, reference_m, position_m[, current_a]``; see
+        :mod:`feedrig.trace_csv`). Raises ``feedrig.trace_csv.TraceCsvError`` naming the
+        file, row and column of what is wrong."""
+        tc = read_trace_csv(path)
+        return cls(channels=tc.channels, sample_period_s=tc.sample_period_s, first_tick=0, trigger_tick=0,
+                   pre_trigger=0, metadata={"source": str(tc.path), "csv_layout": tc.layout},
+                   sample_times_s=tc.t_s)
 
     def equal(self, other: Trace) -> bool:
         """Bit-for-bit equality of every channel and the timing."""

@@ -36,6 +36,7 @@ BASE: dict[str, list[str]] = {
     "frf": ["frf", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "gains": ["gains", "push", "--gains", "non_optimized", "--rig", "paper-rigid"],
+    "score": ["score"],
 }
 
 
@@ -97,6 +98,7 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
         ("--duration", ("0.05",)), ("--notches", ("bogus",)), ("--plant-frf-current-gains", ("1,2",)))
        for v in vals],
     "compare": _num("--runs", "0", "-1", "1", str(10**9)) + _num("--budget", "0", "-1") + _num("--reach")
+    + _num("--bootstrap-resamples", "99", "-1", "1.5")
     + [("--algorithms", ["--algorithms", "aga,bogus"]), ("--algorithms", ["--algorithms", "aga,aga"])],
     "reproduce": _num("--seeds", "0", "1", "-1", str(10**9)) + _num("--population", "3", "-1")
     + _num("--generations", "0", "-1") + _num("--workers", "0") + _num("--reach")
@@ -133,9 +135,12 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     "gains": [("--gains", ["--gains", "nan,1,1,1,1"]), ("--gains", ["--gains", "/nonexistent_dir/g.json"]),
               ("--gains", ["--gains", "{file}"]), ("--to", ["--to", "x.json"]), ("--dcf", ["--dcf", "x.dcf"]),
               ("--attach", ["--attach"]), ("--link", ["--link", "bogus"])],
+    "score": [("--trace", []), ("--trace", ["--trace", "/nonexistent_dir/t.csv"]), ("--trace", ["--trace", "{dir}"]),
+              ("--trace", ["--trace", "{file}"])]
+    + [(o, ["--trace", "{file}", *a]) for o, a in _num("--amplitude", "0", HUGE, "10.5")],
 }
 for _cmd in CASES:
-    if _cmd != "joint-id":  # joint-id has no --seed / --rig of the common options
+    if _cmd not in ("joint-id", "score"):  # joint-id and score have no --seed / --rig of the common options
         CASES[_cmd] = CASES[_cmd] + _common(_cmd)
 
 _PARSER = build_parser()

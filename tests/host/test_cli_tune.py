@@ -133,6 +133,21 @@ def test_compare_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert stats["aga"]["p_value_vs_first"] is None
     assert 0.0 <= stats["ga"]["p_value_vs_first"] <= 1.0
     assert (tmp_path / "c" / "compare_runs.csv").is_file() and (tmp_path / "c" / "compare.png").is_file()
+    # issue 24: the runs share seeds, so the test is the paired one, with intervals and effect sizes
+    vs = stats["ga"]["vs_first"]
+    assert stats["aga"]["vs_first"] is None and vs["design"] == "paired" and vs["test"].startswith("wilcoxon")
+    assert stats["ga"]["p_value_vs_first"] == vs["p_two_sided"]
+    assert {"p_greater", "p_less", "mean_difference_ci", "median_difference_ci", "a12", "cliffs_delta"} <= set(vs)
+    assert vs["cliffs_delta"] == pytest.approx(2 * vs["a12"] - 1)
+    assert r["reach_rule"].startswith("median") and "reached_paper_aga" in stats["ga"]
+    # per-run histories, the rig file copied and hashed, the versions and the source commit
+    with open(tmp_path / "c" / "compare_histories.csv") as f:
+        hist = list(csv.DictReader(f))
+    assert {(h["algorithm"], h["seed"]) for h in hist} == {(a, str(s)) for a in ("aga", "ga", "de") for s in (0, 1)}
+    import hashlib
+    assert r["rig_file"]["sha256"] == hashlib.sha256((tmp_path / "c" / "rig.toml").read_bytes()).hexdigest()
+    run = json.loads((tmp_path / "c" / "run.json").read_text())
+    assert {"scipy", "cma", "numpy"} <= set(run["versions"]) and "source_commit" in run
 
 
 @pytest.mark.unit

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -28,17 +27,13 @@ def table(rows: Sequence[tuple[str, Any, str]]) -> str:
 
 def run_record(args: argparse.Namespace, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The configuration, seed and versions of a run, for its results folder."""
-    import numpy as np
-
-    import feedrig
-    from feedrig import _native
+    from feedrig.provenance import source_commit, versions
 
     cfg = {k: (str(v) if not isinstance(v, (int, float, str, bool, type(None), list, dict)) else v)
            for k, v in vars(args).items() if k != "func" and not k.startswith("_")}
     argv = list(getattr(args, "_argv", sys.argv[1:]))
     rec = {"command": "feedrig " + " ".join(argv), "argv": argv, "arguments": cfg, "seed": args.seed,
-           "versions": {"feedrig": feedrig.__version__, "firmware": _native.FIRMWARE_VERSION,
-                        "numpy": np.__version__, "python": platform.python_version()}}
+           "versions": versions(), "source_commit": source_commit()}
     if extra:
         rec.update(extra)
     return rec

@@ -1,5 +1,8 @@
 """feedrig compare: several tuning algorithms over N seeds at the same
-evaluation budget; statistics of the best fitness and Mann-Whitney U tests."""
+evaluation budget; statistics of the best fitness against the first algorithm:
+the paired Wilcoxon signed-rank test (every algorithm runs the same seeds),
+both tails, bootstrap intervals of the mean and median difference, effect sizes
+(Vargha-Delaney A12, Cliff's delta) -- :mod:`feedrig.stats`, docs/research.md."""
 
 from __future__ import annotations
 
@@ -43,8 +46,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--budget", type=_int("--budget", 1, 10**9), default=None, metavar="EVALS",
                    help="evaluations per run for every algorithm (default population x (generations + 1))")
     p.add_argument("--reach", type=_float("--reach"), default=None, metavar="F",
-                   help="count the runs whose best fitness reaches F (default: the fitness of the paper's "
-                        "AGA gains, Table 3, on this rig)")
+                   help="count the runs whose best fitness reaches F (default: the median of all runs' best "
+                        "fitness, so the counts tell the algorithms apart; the count at the fitness of the "
+                        "paper's AGA gains, Table 3, is reported beside it)")
+    p.add_argument("--bootstrap-resamples", type=_int("--bootstrap-resamples", 100, 10**7), default=9999,
+                   metavar="N", help="resamples of the bootstrap confidence intervals (default 9999; seeded by --seed)")
     add_tuning_options(p)
     add_common(p)
     p.set_defaults(func=run)
@@ -64,6 +70,9 @@ def run(args: argparse.Namespace) -> int:
         space_dict,
         tune,
     )
+    from feedrig.provenance import copy_rig_file
+    from feedrig.rig import resolve_rig
+    from feedrig.stats import compare_to_reference, discriminating_reach
     from feedrig.tuning_outputs import default_run_dir, plot_compare, write_json
 
     algs = [a.strip() for a in args.algorithms.split(",") if a.strip()]
@@ -93,9 +102,7 @@ def run(args: argparse.Namespace) -> int:
     with evaluator_from_args(args) as ev:
         try:  # an interrupt saves the runs so far (_save_interrupted)
             ev.start()
-            reach = args.reach
-            if reach is None:
-                reach = ev.score(PAPER_TABLE3["aga_rigid_flexible"]).fitness
+            paper_reach = ev.score(PAPER_TABLE3["aga_rigid_flexible"]).fitness
             with progress_bar(show_progress(args), len(algs) * len(seeds), "compare") as bar:
                 for a in algs:
                     for s in seeds:
@@ -116,34 +123,61 @@ def run(args: argparse.Namespace) -> int:
         rig_runs = ev.rig_runs
     wall = time.perf_counter() - t0
     best = {a: [r["best_fitness"] for r in per_run if r["algorithm"] == a] for a in algs}
+    reach = args.reach if args.reach is not None else discriminating_reach(best)
     stats = compare_stats(best, reach)
+    # every algorithm ran the same seeds (the same first generation): the runs are paired
+    tests = compare_to_reference(best, {a: seeds for a in algs}, algs[0], np.random.default_rng(args.seed),
+                                 resamples=args.bootstrap_resamples)
+    for a in algs:
+        st = stats[a]
+        st.pop("u_statistic_vs_first", None)
+        st["reached_paper_aga"] = sum(1 for v in best[a] if v >= paper_reach)
+        vs = tests.get(a)
+        st["vs_first"] = vs
+        st["p_value_vs_first"] = None if vs is None else vs["p_two_sided"]
+        st["test_vs_first"] = None if vs is None else vs["test"]
     result: dict[str, Any] = {
         "algorithms": algs, "reference": algs[0], "runs": args.runs, "seeds": seeds, "budget": budget,
-        "population": args.population, "reach_fitness": reach, "stats": stats, "best_fitness": best,
+        "population": args.population, "reach_fitness": reach,
+        "reach_rule": "given (--reach)" if args.reach is not None else "median of all runs' best fitness",
+        "paper_aga_fitness": paper_reach, "stats": stats, "best_fitness": best,
         "evaluations": {a: [r["evaluations"] for r in per_run if r["algorithm"] == a] for a in algs},
         "rig": info["rig"], "link": args.link, "payloads_kg": info["payloads_kg"], "combine": args.combine,
         "envelope": info["envelope"], "space": space_dict(args.space), "rig_runs": rig_runs, "wall_s": wall,
         "run_dir": str(out),
     }
     out.mkdir(parents=True, exist_ok=True)
+    rig_file = copy_rig_file(resolve_rig(args.rig), out)
+    result["rig_file"] = rig_file
     rec = run_record(args, {"kind": "compare", "budget": budget, "seeds": seeds, "envelope": info["envelope"],
-                            "space": result["space"], "payloads_kg": info["payloads_kg"]})
+                            "space": result["space"], "payloads_kg": info["payloads_kg"], "rig_file": rig_file})
     for k in ("space", "travel_window", "payloads"):
         rec["arguments"].pop(k, None)
     write_json(out / "run.json", rec)
     _write_runs(out, per_run)
+    _write_histories(out, algs, seeds, curves)
     plot_compare(best, curves, out / "compare.png", reach=reach,
                  title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
-    result["files"] = ["run.json", "compare_runs.csv", "compare_runs.json", "compare.png", "result.json"]
+    result["files"] = ["run.json", "rig.toml", "compare_runs.csv", "compare_runs.json", "compare_histories.csv",
+                       "compare.png", "result.json"]
     write_json(out / "result.json", result)
     lines = [f"{'algorithm':<10} {'mean':>10} {'std':>10} {'median':>10} {'min':>10} {'max':>10} "
-             f"{'reached':>8} {'p vs ' + algs[0]:>12}"]
+             f"{'reached':>8} {'p vs ' + algs[0]:>10} {'p better':>9} {'A12':>6} {'mean diff [95 % CI]':>34}"]
     for a in algs:
         st = stats[a]
-        p = "-" if st["p_value_vs_first"] is None else f"{st['p_value_vs_first']:.3g}"
+        vs = st["vs_first"]
+        if vs is None:
+            p = pb = e = ci = "-"
+        else:
+            p, pb, e = f"{vs['p_two_sided']:.3g}", f"{vs['p_greater']:.3g}", f"{vs['a12']:.2f}"
+            lo, hi = vs["mean_difference_ci"]
+            ci = f"{vs['mean_difference']:.4g} [{lo:.4g}, {hi:.4g}]"
         lines.append(f"{a:<10} {st['mean']:>10.4g} {st['std']:>10.4g} {st['median']:>10.4g} {st['min']:>10.4g} "
-                     f"{st['max']:>10.4g} {st['reached']:>3}/{st['runs']:<4} {p:>12}")
-    lines.append(f"budget {budget} evaluations per run; reach = F >= {reach:.4g}; run folder: {out}")
+                     f"{st['max']:>10.4g} {st['reached']:>3}/{st['runs']:<4} {p:>10} {pb:>9} {e:>6} {ci:>34}")
+    lines.append(f"tests against {algs[0]}: Wilcoxon signed-rank, paired by seed (two-sided; 'p better': "
+                 f"one-sided, the algorithm better); A12: P(a run beats {algs[0]}'s)")
+    lines.append(f"budget {budget} evaluations per run; reach = F >= {reach:.4g} ({result['reach_rule']}); "
+                 f"run folder: {out}")
     if all(max(v) <= 0.0 for v in best.values()):
         if not args.json:
             emit(args, result, "\n".join(lines))
@@ -186,6 +220,18 @@ def _save_interrupted(out: Path, args: argparse.Namespace, e: BaseException, alg
                          f"runs\nrun folder: {out}\n")
         sys.stdout.flush()
     return result
+
+
+def _write_histories(out: Path, algs: list[str], seeds: list[int],
+                     curves: dict[str, list[list[tuple[int, float]]]]) -> None:
+    """Every run's convergence: the best fitness so far after each generation."""
+    with open(out / "compare_histories.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["algorithm", "seed", "generation", "evaluations", "best_fitness"])
+        for a in algs:
+            for s, curve in zip(seeds, curves[a]):
+                for g, (n, fit) in enumerate(curve):
+                    w.writerow([a, s, g, n, repr(float(fit))])
 
 
 def _write_runs(out: Path, per_run: list[dict[str, Any]]) -> None:
