@@ -349,6 +349,9 @@ def add_common(p: argparse.ArgumentParser, *, pair: bool = True) -> None:
                    help=f"seed for noise and optimisers, 0..{SEED_MAX} (default 0)")
     g.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     g.add_argument("--out", default=None, metavar="DIR", help="write results into DIR")
+    g.add_argument("--set", action="append", type=_set_option, default=[], metavar="KEY=VALUE", dest="rig_set",
+                   help="change a rig-file key for this run without editing the file (repeatable), a dotted key "
+                        "and a TOML value: --set mechanics.mass_kg=20 --set friction.coulomb_n=35 (docs/research.md)")
     if pair:
         g.add_argument("--attach", action="store_true",
                        help="--link lcm or can: use the pair `feedrig rig up` started instead of starting one "
@@ -440,6 +443,39 @@ def _take_pair(args: argparse.Namespace) -> None:
                                        "tick_url": state.get("tick_url")} if link == "lcm" else
                                       {"can_if": state.get("can_if"), "node_id": state.get("node_id"),
                                        "plant_node": state.get("plant_node")})}
+
+
+def _set_option(s: str) -> tuple[str, Any]:
+    from feedrig.rig_overrides import OverrideError, parse_set
+
+    try:
+        return parse_set(s)
+    except OverrideError as e:
+        raise UsageError(str(e)) from None
+
+
+def _apply_rig_set(args: argparse.Namespace) -> None:
+    """--set KEY=VALUE: the run's rig becomes the --rig file with those keys changed, checked by
+    the plant's loader before anything runs (exit 2 naming the key)."""
+    sets = getattr(args, "rig_set", None)
+    if not sets:
+        return
+    if getattr(args, "attach", False):
+        raise UsageError("--set: not with --attach: the running pair's rig is fixed (`feedrig rig up --rig` a rig "
+                         "with the keys changed)")
+    from feedrig.rig import check_rig, resolve_rig
+    from feedrig.rig_overrides import OverrideError, derived_rig
+
+    keys = [k for k, _ in sets]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise UsageError(f"--set: {', '.join(dup)} given twice")
+    try:
+        path = derived_rig(resolve_rig(args.rig), dict(sets))
+        check_rig(path, getattr(args, "load_kg", None))
+    except (OverrideError, RigFileError) as e:
+        raise UsageError(f"--set: {str(e).removeprefix('rig: ')}") from None
+    args.rig = str(path)
 
 
 def _check_rig_name(args: argparse.Namespace) -> None:
@@ -554,6 +590,7 @@ def _main(argv: list[str], want_json: bool) -> int:
         _check_rig_name(args)
         check_output_paths(args)
         _check_pair_options(args)
+        _apply_rig_set(args)
         _check_bus_free(args)
         return int(args.func(args))
     except (UsageError, RigFileError, ParamRefused, ValueError) as e:

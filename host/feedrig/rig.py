@@ -26,6 +26,7 @@ from typing import Any, Iterator, Mapping, Protocol, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from feedrig.rig_overrides import OverrideError, derived_rig
 from feedrig.trace_csv import read_trace_csv
 from feedrig.optim.space import GENE_NAMES, Gains
 
@@ -628,9 +629,16 @@ def check_rig(path: Path, payload_kg: float | None = None) -> None:
 
 def open_rig(rig: str | os.PathLike[str] = "paper-flexible", link: str = "linked", *, seed: int = 0,
              payload_kg: float | None = None, channels: Sequence[str] = DEFAULT_CHANNELS,
-             **options: Any) -> Rig:
-    """Open a rig by name or path over a link ('linked', 'lcm' or 'can')."""
+             overrides: Mapping[str, Any] | None = None, **options: Any) -> Rig:
+    """Open a rig by name or path over a link ('linked', 'lcm' or 'can'); ``overrides`` sets
+    rig-file keys by their dotted names without editing the file ({"mechanics.mass_kg": 20.0},
+    :mod:`feedrig.rig_overrides`): the rig opened is the base file with them applied."""
     path = resolve_rig(rig)
+    if overrides:
+        try:
+            path = derived_rig(path, overrides)
+        except OverrideError as e:
+            raise RigFileError(str(e)) from None
     if payload_kg is not None and not (np.isfinite(payload_kg) and 0.0 <= payload_kg <= 1000.0):
         raise ValueError(f"payload_kg must be in [0, 1000] kg (got {payload_kg!r})")
     if link not in ("linked", "lcm", "can"):

@@ -37,6 +37,8 @@ BASE: dict[str, list[str]] = {
     "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "gains": ["gains", "push", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "score": ["score"],
+    "fit": ["fit", "--trace", "no-such-trace.csv", "--gains", "non_optimized", "--free", "mechanics.mass_kg",
+            "--rig", "paper-rigid"],
 }
 
 
@@ -47,7 +49,8 @@ def _num(opt: str, *bad: str, ok: tuple[str, ...] = ()) -> list[tuple[str, list[
 def _common(cmd: str) -> list[tuple[str, list[str]]]:
     cases = _num("--seed", "-1", "1.5", str(2**64), "1e3") + _num("--load-kg", "-1", HUGE, "1000.5")
     cases += [("--out", ["--out", "/proc/feedrig-x"]), ("--out", ["--out", "{file}"]),
-              ("--out", ["--out", "{file}/sub"]), ("--rig", ["--rig", "no-such-rig"])]
+              ("--out", ["--out", "{file}/sub"]), ("--rig", ["--rig", "no-such-rig"]),
+              ("--set", ["--set", "mass"]), ("--set", ["--set", "nosuch.x=1"]), ("--set", ["--set", "drive.kp=word"])]
     if cmd == "rig":
         cases = [c for c in cases if c[0] != "--out"]
     return cases
@@ -138,6 +141,12 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     "score": [("--trace", []), ("--trace", ["--trace", "/nonexistent_dir/t.csv"]), ("--trace", ["--trace", "{dir}"]),
               ("--trace", ["--trace", "{file}"])]
     + [(o, ["--trace", "{file}", *a]) for o, a in _num("--amplitude", "0", HUGE, "10.5")],
+    "fit": [("--trace", []), ("--free", ["--free", ","]), ("--free", ["--free", "a.b,a.b"]),
+            ("--bounds", ["--bounds", "mechanics.mass_kg"]), ("--bounds", ["--bounds", "mechanics.mass_kg=3:1"]),
+            ("--bounds", ["--bounds", "mechanics.mass_kg=a:b"]), ("--bounds", ["--bounds", "mechanics.mass_kg=0:inf"]),
+            ("--max-evaluations", ["--max-evaluations", "2"]), ("--max-evaluations", ["--max-evaluations", "x"]),
+            ("--amplitude", ["--amplitude", "nan"]), ("--amplitude", ["--amplitude", "0"]),
+            ("--link", ["--link", "lcm"])],
 }
 for _cmd in CASES:
     if _cmd not in ("joint-id", "score"):  # joint-id and score have no --seed / --rig of the common options

@@ -1,0 +1,143 @@
+"""Rigs from data (issue 24): rig-file overrides without editing files (`open_rig(overrides=)`,
+`--set KEY=VALUE`), and `feedrig fit` recovering two keys of a rig from a noisy step of that rig
+with those keys changed by tens of percent, and warning when two keys trade off."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from feedrig.cli import main
+from feedrig.fit import fit_rig
+from feedrig.optim import PAPER_TABLE3
+from feedrig.rig import RigFileError, StepTest, Trace, open_rig, resolve_rig
+from feedrig.rig_overrides import OverrideError, apply_overrides, derived_rig, parse_set, rig_document
+
+pytestmark = pytest.mark.rig
+
+GAINS = PAPER_TABLE3["non_optimized"]
+
+
+def _step(rig: str | Path, overrides: dict[str, float] | None = None) -> Trace:
+    with open_rig(rig, overrides=overrides) as r:
+        r.set_gains(GAINS)
+        return r.run(StepTest(amplitude_m=0.1, duration_s=0.1))
+
+
+@pytest.mark.unit
+def test_parse_set_reads_toml_values_and_names_the_key() -> None:
+    assert parse_set("mechanics.mass_kg=20") == ("mechanics.mass_kg", 20)
+    assert parse_set("drive.i_limit_a=inf") == ("drive.i_limit_a", float("inf"))
+    assert parse_set('mechanics.model="rigid"') == ("mechanics.model", "rigid")
+    for bad, words in (("mass", "KEY=VALUE"), ("=1", "KEY=VALUE"), ("a..b=1", "dotted"),
+                       ("mechanics.model=rigid", "not a TOML value")):
+        with pytest.raises(OverrideError, match=words):
+            parse_set(bad)
+
+
+@pytest.mark.unit
+def test_apply_overrides_checks_the_tables() -> None:
+    doc = {"mechanics": {"mass_kg": 1.0, "payload": {"x": 1}}, "name": "r"}
+    out = apply_overrides(doc, {"mechanics.mass_kg": 2.0, "mechanics.new_key": 3.0})
+    assert out["mechanics"]["mass_kg"] == 2.0 and doc["mechanics"]["mass_kg"] == 1.0  # a copy
+    for over, words in (({"nosuch.x": 1}, "no table \\[nosuch\\]"), ({"name.x": 1}, "a value, not a table"),
+                        ({"mechanics.payload": 1}, "is a table"), ({"mechanics.mass_kg": float("nan")}, "nan")):
+        with pytest.raises(OverrideError, match=words):
+            apply_overrides(doc, over)
+
+
+def test_an_override_is_the_edited_file(tmp_path: Path) -> None:
+    """open_rig(overrides=) runs exactly what a hand-edited copy of the file runs."""
+    text = Path(resolve_rig("paper-rigid")).read_text()
+    edited = tmp_path / "edited.toml"
+    edited.write_text(text.replace("mass_kg = 14.9 ", "mass_kg = 18.5 ", 1))
+    assert "mass_kg = 18.5" in edited.read_text()
+    a = _step("paper-rigid", {"mechanics.mass_kg": 18.5})
+    b = _step(edited)
+    c = _step("paper-rigid")
+    assert a.equal(b) and not a.equal(c)
+    # the same overrides give the same file; the base is not touched
+    p1 = derived_rig(resolve_rig("paper-rigid"), {"mechanics.mass_kg": 18.5})
+    p2 = derived_rig(resolve_rig("paper-rigid"), {"mechanics.mass_kg": 18.5})
+    assert p1 == p2 and rig_document(p1)["mechanics"]["mass_kg"] == 18.5
+    with pytest.raises(RigFileError, match="mas_kg"):
+        open_rig("paper-rigid", overrides={"mechanics.mas_kg": 1.0})
+
+
+def test_set_on_the_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["step", "--rig", "paper-rigid", "--gains", "non_optimized", "--set", "mechanics.mass_kg=18.5",
+                 "--json"]) == 0
+    with_set = json.loads(capsys.readouterr().out)
+    assert main(["step", "--rig", "paper-rigid", "--gains", "non_optimized", "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert with_set["fitness"] != plain["fitness"]
+    for bad, words in ((["--set", "mechanics.mass_kg=-1"], "mechanics.mass_kg: out of range"),
+                       (["--set", "mechanics.mas_kg=1"], "mechanics.mas_kg: unknown key"),
+                       (["--set", "mechanics.mass_kg=1", "--set", "mechanics.mass_kg=2"], "given twice")):
+        assert main(["step", "--rig", "paper-rigid", "--gains", "non_optimized", *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("feedrig: --set: ") and words in err, err
+
+
+@pytest.fixture(scope="module")
+def viscous_rig() -> Path:
+    """paper-rigid with a viscous guide drag, so both keys below move the step."""
+    return derived_rig(resolve_rig("paper-rigid"), {"friction.viscous_n_s_m": 300.0})
+
+
+def test_fit_recovers_two_keys_from_a_noisy_step(viscous_rig: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    truth = {"mechanics.mass_kg": 14.9 * 1.3, "friction.viscous_n_s_m": 300.0 * 0.65}  # +30 %, -35 %
+    measured = _step(viscous_rig, truth)
+    rng = np.random.default_rng(2024)
+    measured.channels["encoder_m"] = measured["encoder_m"] + rng.normal(0.0, 2e-6, measured.n_samples)
+    csv_path = tmp_path / "measured.csv"
+    measured.to_csv(csv_path)
+    out = tmp_path / "fit"
+    rc = main(["fit", "--rig", str(viscous_rig), "--trace", str(csv_path), "--gains", "non_optimized",
+               "--free", "mechanics.mass_kg,friction.viscous_n_s_m", "--amplitude", "0.1", "--json",
+               "--out", str(out)])
+    res = json.loads(capsys.readouterr().out)
+    assert rc == 0, res
+    for k, v in truth.items():
+        assert res["fitted"][k] == pytest.approx(v, rel=0.05), (k, res["fitted"][k], v)
+        lo, hi = res["ci95"][k]
+        assert lo < res["fitted"][k] < hi
+    assert res["identifiable"] and res["warnings"] == []
+    assert res["rms_fit_m"] < 0.1 * res["rms_start_m"]
+    # the calibrated rig file runs the measured step (less the noise)
+    cal = Path(res["rig_file"])
+    assert cal == out / "calibrated.toml" and (out / "fit.json").is_file() and (out / "fit.png").is_file()
+    doc = rig_document(cal)
+    assert doc["mechanics"]["mass_kg"] == res["fitted"]["mechanics.mass_kg"]
+    again = _step(cal)
+    assert np.max(np.abs(again["encoder_m"] - _step(viscous_rig, truth)["encoder_m"])) < 1e-4
+
+
+def test_fit_warns_when_two_keys_trade_off() -> None:
+    """A rigid axis's step sees the thrust constant and the mass only as their ratio."""
+    measured = _step("paper-rigid", {"mechanics.mass_kg": 18.0})
+    res = fit_rig("paper-rigid", measured, GAINS, ["mechanics.mass_kg", "motor.thrust_constant_n_a"],
+                  amplitude_m=0.1, max_evaluations=60)
+    assert not res.identifiable
+    assert any("mechanics.mass_kg and motor.thrust_constant_n_a trade off" in w for w in res.warnings), res.warnings
+    # the ratio is what the trace fixes
+    assert res.fitted["motor.thrust_constant_n_a"] / res.fitted["mechanics.mass_kg"] == pytest.approx(94.9 / 18.0,
+                                                                                                      rel=1e-3)
+
+
+@pytest.mark.unit
+def test_fit_bad_input(tmp_path: Path) -> None:
+    tr = Trace(channels={"ref_m": np.full(10, 0.1), "encoder_m": np.linspace(0, 0.1, 10)}, sample_period_s=1e-3,
+               first_tick=0, trigger_tick=0, pre_trigger=0)
+    with pytest.raises(ValueError, match="free: mechanics.nosuch: no mechanics.nosuch"):
+        fit_rig("paper-rigid", tr, GAINS, ["mechanics.nosuch"])
+    with pytest.raises(ValueError, match="give its range"):
+        fit_rig("paper-rigid", tr, GAINS, ["friction.coulomb_n"])
+    with pytest.raises(ValueError, match="outside"):
+        fit_rig("paper-rigid", tr, GAINS, ["mechanics.mass_kg"], bounds={"mechanics.mass_kg": (20.0, 30.0)})
+    with pytest.raises(ValueError, match="not a number"):
+        fit_rig("paper-rigid", tr, GAINS, ["mechanics.model"])
