@@ -470,11 +470,13 @@ def _apply_rig_set(args: argparse.Namespace) -> None:
     dup = sorted({k for k in keys if keys.count(k) > 1})
     if dup:
         raise UsageError(f"--set: {', '.join(dup)} given twice")
+    path: Path | None = None
     try:
         path = derived_rig(resolve_rig(args.rig), dict(sets))
         check_rig(path, getattr(args, "load_kg", None))
-    except (OverrideError, RigFileError) as e:
-        raise UsageError(f"--set: {str(e).removeprefix('rig: ')}") from None
+    except (OverrideError, RigFileError) as e:  # the derived file is the --rig file with --set: name the keys
+        msg = str(e).removeprefix("rig: ")
+        raise UsageError(f"--set: {msg.replace(f'{path}: ', '') if path else msg}") from None
     args.rig = str(path)
 
 
@@ -482,10 +484,12 @@ def _check_rig_name(args: argparse.Namespace) -> None:
     """--rig names a shipped rig or a rig file (exit 2 before anything runs otherwise)."""
     from feedrig.rig import resolve_rig
 
+    from feedrig.rig import check_rig_keys
+
     rig = getattr(args, "rig", None)
     if isinstance(rig, str):
         try:
-            resolve_rig(rig)
+            check_rig_keys(resolve_rig(rig))
         except RigFileError as e:
             raise UsageError(f"--rig: {str(e).removeprefix('rig: ')}") from None
 

@@ -33,6 +33,8 @@ from feedrig.optim.space import GENE_NAMES, Gains
 __all__ = [
     "FeedrigError",
     "RigFileError",
+    "check_rig_keys",
+    "rig_file_error",
     "ParamRefused",
     "DriveError",
     "LinkError",
@@ -589,10 +591,8 @@ class LinkedLink:
 
         try:
             self._r = r = _native.LinkedRig(str(rig_path), payload_kg, seed)
-        except _native.RigFileError as e:
-            raise RigFileError(str(e)) from None
-        except RuntimeError as e:  # a value that only fails once the mechanics are assembled
-            raise RigFileError(f"rig: {rig_path}: {e}") from None
+        except (_native.RigFileError, RuntimeError) as e:  # or a value that fails once the mechanics are assembled
+            raise rig_file_error(rig_path, e) from None
         # the calls of every run bound once (no attribute lookup through __getattr__ per call)
         self.disable, self.enable, self.clear_faults = r.disable, r.enable, r.clear_faults
         self.reset_plant, self.arm_trace, self.start_move = r.reset_plant, r.arm_trace, r.start_move
@@ -619,12 +619,29 @@ def check_rig(path: Path, payload_kg: float | None = None) -> None:
     native module as RuntimeError; they are bad input too."""
     from feedrig import _native
 
+    check_rig_keys(path)
     try:
         _native.rig_modes(str(path), payload_kg)
-    except _native.RigFileError as e:
-        raise RigFileError(str(e)) from None
-    except RuntimeError as e:
-        raise RigFileError(f"rig: {path}: {e}") from None
+    except (_native.RigFileError, RuntimeError) as e:
+        raise rig_file_error(path, e) from None
+
+
+def rig_file_error(path: str | os.PathLike[str], e: BaseException) -> RigFileError:
+    """The native loader's refusal as a RigFileError that names the file: ``rig: PATH: KEY: why``."""
+    msg = str(e).removeprefix("rig: ")
+    return RigFileError(f"rig: {msg}" if str(path) in msg else f"rig: {path}: {msg}")
+
+
+def check_rig_keys(path: str | os.PathLike[str]) -> None:
+    """Every key of the rig file, the [drive] section's parameters included, checked by the
+    loaders (the file parsed, not assembled: cheap), so that a command that only reads the
+    mechanics (``feedrig modal``) refuses a typo in [drive] as ``feedrig step`` does."""
+    from feedrig import _native
+
+    try:
+        _native.check_drive_params(str(path))
+    except (_native.RigFileError, RuntimeError) as e:
+        raise rig_file_error(path, e) from None
 
 
 def open_rig(rig: str | os.PathLike[str] = "paper-flexible", link: str = "linked", *, seed: int = 0,

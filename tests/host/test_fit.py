@@ -141,3 +141,20 @@ def test_fit_bad_input(tmp_path: Path) -> None:
         fit_rig("paper-rigid", tr, GAINS, ["mechanics.mass_kg"], bounds={"mechanics.mass_kg": (20.0, 30.0)})
     with pytest.raises(ValueError, match="not a number"):
         fit_rig("paper-rigid", tr, GAINS, ["mechanics.model"])
+
+
+@pytest.mark.unit
+def test_every_command_checks_every_key_and_names_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A typo in [drive] is refused by `modal` (which reads only the mechanics) as by `step`, and a
+    refusal names the rig file (issue 24)."""
+    text = resolve_rig("paper-rigid").read_text()
+    bad = tmp_path / "typo.toml"
+    bad.write_text(text.replace("i_limit_a = inf", "i_limt_a = inf", 1))
+    for argv in (["modal"], ["step", "--gains", "non_optimized"]):
+        assert main([*argv, "--rig", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"feedrig: --rig: {bad}: drive.i_limt_a") and "unknown parameter" in err, err
+    neg = tmp_path / "neg.toml"
+    neg.write_text(text.replace("mass_kg = 14.9 ", "mass_kg = -3 ", 1))
+    assert main(["modal", "--rig", str(neg)]) == 2
+    assert f"{neg}: mechanics.mass_kg: out of range" in capsys.readouterr().err
