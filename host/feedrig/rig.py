@@ -26,11 +26,15 @@ from typing import Any, Iterator, Mapping, Protocol, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from feedrig.rig_overrides import OverrideError, derived_rig
+from feedrig.trace_csv import read_trace_csv
 from feedrig.optim.space import GENE_NAMES, Gains
 
 __all__ = [
     "FeedrigError",
     "RigFileError",
+    "check_rig_keys",
+    "rig_file_error",
     "ParamRefused",
     "DriveError",
     "LinkError",
@@ -217,6 +221,8 @@ class Trace:
     metadata: dict[str, Any] = field(default_factory=dict)
     faults: list[str] = field(default_factory=list)
     tick_s: float = 0.0  #: the base tick [s]; sample k is at tick first_tick + k * decimation
+    #: the time of each sample [s] where it was read rather than recorded (``from_csv``)
+    sample_times_s: FloatArray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -225,6 +231,8 @@ class Trace:
     @property
     def t_s(self) -> FloatArray:
         """Time of each sample from the trigger (the move's start) [s]."""
+        if self.sample_times_s is not None:
+            return self.sample_times_s
         k = np.arange(self.n_samples, dtype=np.float64)
         if self.tick_s > 0.0:
             # ticks are uint32 on the drive: take the difference modulo 2^32, signed
@@ -243,6 +251,17 @@ class Trace:
         names = ["t_s", *self.channels]
         data = np.column_stack([self.t_s, *self.channels.values()])
         np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike[str]) -> Trace:
+        """A trace read back from CSV: the project's own (``to_csv``, bit for bit) or the
+        generic measured layout (``time_s, reference_m, position_m[, current_a]``; see
+        :mod:`feedrig.trace_csv`). Raises ``feedrig.trace_csv.TraceCsvError`` naming the
+        file, row and column of what is wrong."""
+        tc = read_trace_csv(path)
+        return cls(channels=tc.channels, sample_period_s=tc.sample_period_s, first_tick=0, trigger_tick=0,
+                   pre_trigger=0, metadata={"source": str(tc.path), "csv_layout": tc.layout},
+                   sample_times_s=tc.t_s)
 
     def equal(self, other: Trace) -> bool:
         """Bit-for-bit equality of every channel and the timing."""
@@ -572,10 +591,8 @@ class LinkedLink:
 
         try:
             self._r = r = _native.LinkedRig(str(rig_path), payload_kg, seed)
-        except _native.RigFileError as e:
-            raise RigFileError(str(e)) from None
-        except RuntimeError as e:  # a value that only fails once the mechanics are assembled
-            raise RigFileError(f"rig: {rig_path}: {e}") from None
+        except (_native.RigFileError, RuntimeError) as e:  # or a value that fails once the mechanics are assembled
+            raise rig_file_error(rig_path, e) from None
         # the calls of every run bound once (no attribute lookup through __getattr__ per call)
         self.disable, self.enable, self.clear_faults = r.disable, r.enable, r.clear_faults
         self.reset_plant, self.arm_trace, self.start_move = r.reset_plant, r.arm_trace, r.start_move
@@ -602,19 +619,43 @@ def check_rig(path: Path, payload_kg: float | None = None) -> None:
     native module as RuntimeError; they are bad input too."""
     from feedrig import _native
 
+    check_rig_keys(path)
     try:
         _native.rig_modes(str(path), payload_kg)
-    except _native.RigFileError as e:
-        raise RigFileError(str(e)) from None
-    except RuntimeError as e:
-        raise RigFileError(f"rig: {path}: {e}") from None
+    except (_native.RigFileError, RuntimeError) as e:
+        raise rig_file_error(path, e) from None
+
+
+def rig_file_error(path: str | os.PathLike[str], e: BaseException) -> RigFileError:
+    """The native loader's refusal as a RigFileError that names the file: ``rig: PATH: KEY: why``."""
+    msg = str(e).removeprefix("rig: ")
+    return RigFileError(f"rig: {msg}" if str(path) in msg else f"rig: {path}: {msg}")
+
+
+def check_rig_keys(path: str | os.PathLike[str]) -> None:
+    """Every key of the rig file, the [drive] section's parameters included, checked by the
+    loaders (the file parsed, not assembled: cheap), so that a command that only reads the
+    mechanics (``feedrig modal``) refuses a typo in [drive] as ``feedrig step`` does."""
+    from feedrig import _native
+
+    try:
+        _native.check_drive_params(str(path))
+    except (_native.RigFileError, RuntimeError) as e:
+        raise rig_file_error(path, e) from None
 
 
 def open_rig(rig: str | os.PathLike[str] = "paper-flexible", link: str = "linked", *, seed: int = 0,
              payload_kg: float | None = None, channels: Sequence[str] = DEFAULT_CHANNELS,
-             **options: Any) -> Rig:
-    """Open a rig by name or path over a link ('linked', 'lcm' or 'can')."""
+             overrides: Mapping[str, Any] | None = None, **options: Any) -> Rig:
+    """Open a rig by name or path over a link ('linked', 'lcm' or 'can'); ``overrides`` sets
+    rig-file keys by their dotted names without editing the file ({"mechanics.mass_kg": 20.0},
+    :mod:`feedrig.rig_overrides`): the rig opened is the base file with them applied."""
     path = resolve_rig(rig)
+    if overrides:
+        try:
+            path = derived_rig(path, overrides)
+        except OverrideError as e:
+            raise RigFileError(str(e)) from None
     if payload_kg is not None and not (np.isfinite(payload_kg) and 0.0 <= payload_kg <= 1000.0):
         raise ValueError(f"payload_kg must be in [0, 1000] kg (got {payload_kg!r})")
     if link not in ("linked", "lcm", "can"):
