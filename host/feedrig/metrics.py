@@ -22,7 +22,7 @@ amperes.  The definitions follow docs/tuning.md exactly:
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,9 +31,17 @@ __all__ = [
     "W1_DEFAULT",
     "W2_DEFAULT",
     "W3_DEFAULT",
+    "PEAK_TOL",
+    "STEP_KEYS",
+    "TraceLike",
     "fitness",
     "step_metrics",
     "sine_metrics",
+    "step_report",
+    "sine_report",
+    "peak_overshoot",
+    "oscillation_pp",
+    "vibration_metrics",
 ]
 
 W1_DEFAULT = 0.999
@@ -45,6 +53,28 @@ W3_DEFAULT = 1.0
 FITNESS_DENOMINATOR_FLOOR = 1e-12
 
 FloatArray = NDArray[np.float64]
+
+
+class TraceLike(Protocol):
+    """What the trace-level reports read of a recorded test (``feedrig.Trace`` is one):
+    the time base, the channels by name, the faults and the run's metadata. A protocol, so
+    that the metrics need nothing above them (the rig layer imports the metrics, never the
+    reverse)."""
+
+    channels: Mapping[str, FloatArray]
+    faults: Sequence[str]
+    metadata: Mapping[str, Any]
+
+    @property
+    def t_s(self) -> FloatArray: ...
+
+    @property
+    def sample_period_s(self) -> float: ...
+
+    @property
+    def tick_s(self) -> float: ...
+
+    def __getitem__(self, name: str) -> FloatArray: ...
 
 
 def _trapz(y: FloatArray, x: FloatArray) -> float:
@@ -187,13 +217,11 @@ def step_metrics(
     finite, faulted, step_start_s, amplitude_m, test_length_s.
 
     Given a recorded ``feedrig.Trace`` instead (``step_metrics(trace)``), it
-    returns ``feedrig.analysis.step_report(trace)``: these metrics on the
-    encoder (and on the interferometer), with the trace's rig, link, gains and
-    faults -- the keys of ``feedrig step --json``.
+    returns :func:`step_report` of it: these metrics on the encoder (and on the
+    interferometer), with the trace's rig, link, gains and faults -- the keys of
+    ``feedrig step --json``.
     """
     if hasattr(t_s, "channels") and ref_m is None and y_m is None:
-        from feedrig.analysis import step_report
-
         return step_report(t_s, amplitude_m=amplitude_m)
     if ref_m is None or y_m is None:
         raise ValueError("step_metrics needs t_s, ref_m and y_m arrays, or a Trace")
@@ -401,4 +429,120 @@ def sine_metrics(
         peak_tracking_error_m=float(np.max(np.abs(e))),
         rms_tracking_error_m=float(np.sqrt(np.mean(e * e))),
     )
+    return out
+
+
+# ---- a recorded test: the reports of `feedrig step` / `feedrig sine` ----------------------------
+
+#: the headline step metrics, in table order
+STEP_KEYS = ("settling_time_s", "overshoot_pct", "rise_time_s", "iae", "iso", "fitness",
+             "steady_state_error_m", "peak_current_a")
+
+
+def _meta(trace: TraceLike) -> dict[str, Any]:
+    m = trace.metadata
+    return {"rig": m.get("rig"), "link": m.get("link"), "gains": m.get("gains"),
+            "payload_kg": m.get("payload_kg"), "seed": m.get("seed"), "faults": list(trace.faults),
+            "limit_events": m.get("limit_events", []), "versions": m.get("versions"),
+            # the trace's sampling: decimation > 1 when a long test was recorded whole at a lower rate
+            "sample_period_s": trace.sample_period_s,
+            "decimation": int(round(trace.sample_period_s / trace.tick_s)) if trace.tick_s > 0.0 else 1}
+
+
+def step_report(trace: TraceLike, amplitude_m: float | None = None) -> dict[str, Any]:
+    """Step metrics on the encoder (the feedback) and on the interferometer."""
+    t = trace.t_s
+    ref = trace["ref_m"]
+    faulted = bool(trace.faults)
+    cur = trace.channels.get("i_meas_a")
+    enc = step_metrics(t, ref, trace["encoder_m"], cur, step_start_s=0.0, amplitude_m=amplitude_m,
+                       faulted=faulted)
+    out: dict[str, Any] = {k: enc[k] for k in STEP_KEYS}
+    # the times stay the fitness's (t_u is the test length when not settled, docs/tuning.md);
+    # the flags say whether they were reached. A faulted run settled nowhere: its capture
+    # ends at the fault tick, which is no settling time.
+    out.update({"settling_time_5pct_s": enc["settling_time_5pct_s"], "settled": enc["settled"] and not faulted,
+                "settled_5pct": enc["settled_5pct"] and not faulted, "rise_reached": enc["rise_reached"],
+                "itae": enc["itae"],
+                "fault_time_s": float(t[-1]) if faulted and len(t) else None})
+    if "interferometer_m" in trace.channels:
+        ifm = step_metrics(t, ref, trace["interferometer_m"], None, step_start_s=0.0,
+                           amplitude_m=amplitude_m, faulted=faulted)
+        out["interferometer"] = {k: ifm[k] for k in STEP_KEYS if k != "peak_current_a"}
+        out["interferometer"].update(settled=ifm["settled"] and not faulted, rise_reached=ifm["rise_reached"])
+    out.update(_meta(trace))
+    return out
+
+
+def sine_report(trace: TraceLike, frequency_hz: float) -> dict[str, Any]:
+    t = trace.t_s
+    out: dict[str, Any] = dict(sine_metrics(t, trace["ref_m"], trace["encoder_m"], frequency_hz))
+    if "interferometer_m" in trace.channels:
+        out["interferometer"] = dict(sine_metrics(t, trace["ref_m"], trace["interferometer_m"], frequency_hz))
+    cur = trace.channels.get("i_meas_a")
+    out["peak_current_a"] = float(np.max(np.abs(cur))) if cur is not None and len(cur) else None
+    out.update(_meta(trace))
+    return out
+
+
+# ---- sine peaks and step oscillation (the reproduce study's measures) ---------------------------
+
+#: a peak above the reference amplitude by more than this fraction counts as an overshoot
+PEAK_TOL = 1e-3
+
+
+def peak_overshoot(t: np.ndarray, y: np.ndarray, amplitude_m: float, window_start_s: float | None = None) -> dict[str, Any]:
+    """Peak of a sine response against the reference amplitude A (the
+    reference is A sin(wt) around the position held, 0):
+    ``peak_m = max |y|`` over the samples from ``window_start_s`` (default: all),
+    ``peak_overshoot_pct = 100 (peak_m / A - 1)`` (negative: the peak falls
+    short), ``overshoots = peak_m > (1 + PEAK_TOL) A``."""
+    sel = np.ones_like(t, dtype=bool) if window_start_s is None else t >= window_start_s - 1e-12
+    peak = float(np.max(np.abs(y[sel])))
+    pct = 100.0 * (peak / amplitude_m - 1.0)
+    return {"peak_m": peak, "peak_overshoot_pct": pct, "overshoots": bool(peak > (1.0 + PEAK_TOL) * amplitude_m)}
+
+
+def _ptp(a: np.ndarray) -> float:
+    return float(np.max(a) - np.min(a)) if a.size else math.nan
+
+
+def oscillation_pp(t: np.ndarray, y: np.ndarray, amplitude_m: float) -> float:
+    """Peak-to-peak of a step response about its target after it first
+    passed it: the window starts at the first sample, after the response has
+    reached the target A, at which it moves back (against the step direction,
+    by more than 1e-9 of |A|) -- the first overshoot peak -- and runs to the
+    end. 0 when the response never passes the target (a monotone approach
+    has no oscillation about it)."""
+    z = np.sign(amplitude_m) * y
+    crossed = np.flatnonzero(z >= abs(amplitude_m))
+    if crossed.size == 0:
+        return 0.0
+    dz = np.diff(z[crossed[0]:])
+    back = np.flatnonzero(dz < -1e-9 * abs(amplitude_m))
+    if back.size == 0:
+        return 0.0
+    k = crossed[0] + int(back[0])
+    return _ptp(y[k:])
+
+
+def vibration_metrics(tr: TraceLike, amplitude_m: float, encoder_settling_s: float | None) -> dict[str, Any]:
+    """The vibration measures of a step (the reproduce study's payload study).
+
+    * ``relative_pp_m``: peak-to-peak of interferometer - encoder over the
+      whole test: the deformation and pitch of the table between the read
+      head and the mirror (zero for a rigid body);
+    * ``relative_residual_pp_m``: the same from the encoder's 2 % settling
+      time to the end (None when the encoder never settled);
+    * ``oscillation_pp_m[sensor]``: :func:`oscillation_pp` of that sensor's
+      reading (the swing about the target from the first overshoot peak on).
+    """
+    t = tr.t_s
+    d = tr["interferometer_m"] - tr["encoder_m"]
+    out: dict[str, Any] = {
+        "relative_pp_m": _ptp(d),
+        "relative_residual_pp_m": _ptp(d[t >= encoder_settling_s]) if encoder_settling_s is not None else None,
+        "oscillation_pp_m": {s: oscillation_pp(t, tr[ch], amplitude_m)
+                             for s, ch in (("encoder", "encoder_m"), ("interferometer", "interferometer_m"))},
+    }
     return out

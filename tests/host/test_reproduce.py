@@ -201,7 +201,7 @@ def test_oscillation_pp() -> None:
 
 @pytest.mark.unit
 def test_peak_overshoot_and_monotone() -> None:
-    from feedrig.reproduce import _monotone_up, minimum_current_a, peak_overshoot
+    from feedrig.reproduce import minimum_current_a, monotone_up, peak_overshoot
 
     t = np.linspace(0.0, 0.2, 4001)
     y = 0.05 * 1.1 * np.sin(2 * math.pi * 25 * t)
@@ -209,8 +209,8 @@ def test_peak_overshoot_and_monotone() -> None:
     assert p["overshoots"] and p["peak_overshoot_pct"] == pytest.approx(10.0, rel=1e-3)
     p = peak_overshoot(t, 0.9 * y / 1.1, 0.05, window_start_s=0.04)
     assert not p["overshoots"] and p["peak_overshoot_pct"] == pytest.approx(-10.0, rel=1e-3)
-    assert _monotone_up([1.0, 2.0, 3.0]) and not _monotone_up([1.0, 1.0, 3.0])
-    assert not _monotone_up([1.0, None, 3.0]) and not _monotone_up([3.0, 2.0, 1.0])
+    assert monotone_up([1.0, 2.0, 3.0]) and not monotone_up([1.0, 1.0, 3.0])
+    assert not monotone_up([1.0, None, 3.0]) and not monotone_up([3.0, 2.0, 1.0])
     # 0.1 m rest to rest in 20 ms on 14.9 kg at 94.9 N/A: a = 1000 m/s^2 -> 157 A
     assert minimum_current_a(0.1, 0.02, 14.9, 94.9) == pytest.approx(157.0, abs=0.1)
 
@@ -326,7 +326,7 @@ def test_reasons_on_the_realistic_rig(tmp_path: Path, capsys: pytest.CaptureFixt
 def test_payload_reasons_from_a_users_rig(tmp_path: Path) -> None:
     """A rig with another guide damping, mirror height and bench joint: the
     over-damped modes, the ringing mode and the Abbe offset come from it."""
-    from feedrig.reproduce import _payload_reasons, payload_claims, rig_facts
+    from feedrig.reproduce import payload_claims, payload_reasons, rig_facts
     from feedrig.rig import resolve_rig
 
     text = resolve_rig("paper-flexible").read_text()
@@ -349,7 +349,7 @@ def test_payload_reasons_from_a_users_rig(tmp_path: Path) -> None:
     rows = [prow(0, 0.014, 3e-6, 3e-5), prow(10, 0.012, 2e-6, 2e-5), prow(20, 0.01, 1e-6, 1e-5)]
     st = {"rig": "my-rig", "gain_set": "aga_rigid_flexible", "rows": rows, "claims": payload_claims(rows),
           "test": {"kind": "step", "amplitude_m": 0.1, "duration_s": 0.1}, "rig_by_payload": facts}
-    out = " ".join(_payload_reasons(st))
+    out = " ".join(payload_reasons(st))
     assert "1900" not in out and "124 Hz" not in out and "50 mm" not in out
     assert "C_x = 2500 N s/m" in out and "80 mm Abbe offset" in out
     assert f"{ring['frequency_hz']:.0f}" in out and "pitch of the table" in out
