@@ -36,6 +36,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from feedrig.jsonout import finite_json, json_default
 from feedrig.rig import FeedrigError, LinkError, ParamRefused, Rig, RigFileError, TraceError, DriveError
 
 __all__ = ["main", "UsageError", "RunFailed", "Interrupted", "emit", "add_common", "parse_gains",
@@ -84,27 +85,10 @@ class RunFailed(Exception):
         self.payload = payload or {}
 
 
-def _json_default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _finite(o: Any) -> Any:
-    """JSON has no NaN or infinity (see tuning_outputs.finite_json)."""
-    from feedrig.tuning_outputs import finite_json
-
-    return finite_json(o)
-
-
 def emit(args: argparse.Namespace, obj: dict[str, Any], text: str | None = None) -> None:
     """The command's result: one JSON object with --json, else the text."""
     if getattr(args, "json", False):
-        sys.stdout.write(json.dumps(_finite(obj), default=_json_default, sort_keys=False) + "\n")
+        sys.stdout.write(json.dumps(finite_json(obj), default=json_default, sort_keys=False) + "\n")
     elif text is not None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     sys.stdout.flush()
@@ -264,7 +248,7 @@ def parse_gains(s: str) -> Any:
     if s in PAPER_TABLE3:
         return PAPER_TABLE3[s]
     if s.lower().endswith(".json") or ("," not in s and Path(s).is_file()):
-        return _gains_file(s)
+        return gains_file(s)
     parts = [x.strip() for x in s.split(",") if x.strip() != ""]
     if len(parts) == 1 and not _is_number(parts[0]):
         raise UsageError(f"--gains: unknown gain set {s!r} (known: {', '.join(PAPER_TABLE3)}; or five numbers "
@@ -284,7 +268,7 @@ def _is_number(s: str) -> bool:
     return True
 
 
-def _gains_file(path: str) -> Any:
+def gains_file(path: str) -> Any:
     """The gains of a JSON file (see :func:`parse_gains`); any problem is a UsageError naming the file."""
     from feedrig.optim.space import GENE_NAMES, Gains
 
@@ -566,7 +550,7 @@ def _main(argv: list[str], want_json: bool) -> int:
         payload = dict(getattr(e, "payload", {}) or {})
         payload.update({"error": str(e), "exit_status": EXIT_FAILED})
         if want_json:
-            sys.stdout.write(json.dumps(_finite(payload), default=_json_default) + "\n")
+            sys.stdout.write(json.dumps(finite_json(payload), default=json_default) + "\n")
         sys.stderr.write(f"feedrig: {e}\n")
         return EXIT_FAILED
     except KeyboardInterrupt as e:
@@ -580,7 +564,7 @@ def _main(argv: list[str], want_json: bool) -> int:
         where = f"; run folder {payload['run_dir']}" if payload.get("run_dir") else ""
         payload.update({"error": f"interrupted by {signal_name(signum)}", "exit_status": status})
         if want_json:
-            sys.stdout.write(json.dumps(_finite(payload), default=_json_default) + "\n")
+            sys.stdout.write(json.dumps(finite_json(payload), default=json_default) + "\n")
             sys.stdout.flush()
         sys.stderr.write(f"feedrig: interrupted by {signal_name(signum)}{where}\n")
         return status

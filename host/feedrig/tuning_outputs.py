@@ -6,8 +6,6 @@ step response before and after as Fig. 16, the response at each payload)."""
 from __future__ import annotations
 
 import csv
-import json
-import math
 import os
 from datetime import datetime
 from pathlib import Path
@@ -15,6 +13,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from feedrig.jsonout import finite_json, write_json
 from feedrig.optim import GenerationRecord, Gains, TuneResult
 from feedrig.optim.space import GENE_NAMES
 
@@ -69,29 +68,6 @@ def default_run_dir(kind: str, seed: int, root: str | os.PathLike[str] = "runs")
     """``runs/<YYYYmmdd-HHMMSS>-<kind>-s<seed>`` (``-2``, ``-3``... if taken)."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return unused_path(Path(root) / f"{stamp}-{kind}-s{seed}")
-
-
-def finite_json(o: Any) -> Any:
-    """JSON has no NaN or infinity: NaN -> null, +-inf -> "inf"/"-inf"; numpy scalars -> Python."""
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float):
-        if math.isnan(o):
-            return None
-        if math.isinf(o):
-            return "inf" if o > 0 else "-inf"
-        return o
-    if isinstance(o, Mapping):
-        return {str(k): finite_json(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [finite_json(v) for v in o]
-    if isinstance(o, Gains):
-        return o.as_dict()
-    return o
-
-
-def write_json(path: Path, obj: Any) -> None:
-    path.write_text(json.dumps(finite_json(obj), indent=2, default=str) + "\n")
 
 
 # ---- history ----------------------------------------------------------------------------------

@@ -62,10 +62,10 @@ def write_run_files(args: argparse.Namespace, traces: Mapping[str, Trace], resul
         for label, tr in traces.items():
             tr.to_csv(out / f"{stem}-{label}.csv" if len(traces) > 1 else out / f"{stem}.csv")
         plot_responses(traces, out / f"{stem}.png", title=plot_title)
-        from feedrig.cli import _finite
+        from feedrig.jsonout import finite_json
 
-        (out / f"{stem}.json").write_text(json.dumps(_finite(dict(result)), indent=2, default=str) + "\n")
-        (out / "run.json").write_text(json.dumps(_finite(run_record(args, {"rig_metadata": only.metadata})),
+        (out / f"{stem}.json").write_text(json.dumps(finite_json(dict(result)), indent=2, default=str) + "\n")
+        (out / "run.json").write_text(json.dumps(finite_json(run_record(args, {"rig_metadata": only.metadata})),
                                                  indent=2, default=str) + "\n")
 
 
@@ -134,7 +134,7 @@ class EvalLog:
     def append(self, pairs: Any) -> None:
         import signal
 
-        from feedrig.cli import _json_default
+        from feedrig.jsonout import json_default
 
         new: list[tuple[Any, Any]] = []
         keys: set[Any] = set()
@@ -145,7 +145,7 @@ class EvalLog:
             keys.add(g)
             new.append((g, r))
             lines.append(json.dumps({"gains": g.as_dict(), "fitness": r.fitness, "reason": r.reason,
-                                     "metrics": dict(r.metrics)}, default=_json_default) + "\n")
+                                     "metrics": dict(r.metrics)}, default=json_default) + "\n")
         if not lines:
             return
         # the write and the record of what is written are one step for a signal (delivered

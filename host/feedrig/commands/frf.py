@@ -179,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_outputs(args: argparse.Namespace, result: dict[str, Any], curves: list[dict[str, Any]],
                    nyq_open: Any, traces: list[Any], title: str) -> None:
-    from feedrig.cli import _finite, _json_default
+    from feedrig.jsonout import finite_json, json_default
 
     def csv(p: Path | str) -> None:
         cols = [result["frequency_hz"], result["magnitude_db"], result["phase_deg"]]
@@ -216,7 +216,7 @@ def _write_outputs(args: argparse.Namespace, result: dict[str, Any], curves: lis
         nyquist(out / "nyquist.png")
         for k, tr in enumerate(traces):
             tr.to_csv(out / f"trace-{k + 1}.csv")
-        (out / "frf.json").write_text(json.dumps(_finite(result), default=_json_default, indent=1) + "\n")
+        (out / "frf.json").write_text(json.dumps(finite_json(result), default=json_default, indent=1) + "\n")
         rec = run_record(args, {"frf_settings": result.get("settings"),
                                 "rig_metadata": traces[0].metadata if traces else None})
-        (out / "run.json").write_text(json.dumps(_finite(rec), default=_json_default, indent=2) + "\n")
+        (out / "run.json").write_text(json.dumps(finite_json(rec), default=json_default, indent=2) + "\n")

@@ -44,9 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def _gain_file(path: str) -> tuple[Any, dict[str, float]]:
     """The gains and the drive_params of a gain file."""
-    from feedrig.cli import _gains_file
+    from feedrig.cli import gains_file
 
-    gains = _gains_file(path)
+    gains = gains_file(path)
     doc = json.loads(Path(path).read_text())
     dp = doc.get("drive_params", {}) if isinstance(doc, dict) else {}
     if not isinstance(dp, dict):

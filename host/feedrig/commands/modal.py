@@ -84,7 +84,7 @@ def write_mode_files(args: argparse.Namespace, result: dict[str, Any], info: dic
 
     import numpy as np
 
-    from feedrig.cli import _finite
+    from feedrig.jsonout import finite_json
     from feedrig.commands._common import run_record
 
     out = Path(args.out)
@@ -96,8 +96,8 @@ def write_mode_files(args: argparse.Namespace, result: dict[str, Any], info: dic
              for i, c in enumerate(result["complex_modes"])]
     np.savetxt(out / "complex_modes.csv", np.array(crows, dtype=np.float64).reshape(-1, len(COMPLEX_CSV_COLUMNS)),
                delimiter=",", header=",".join(h for h, _ in COMPLEX_CSV_COLUMNS), comments="", fmt="%.17g")
-    (out / "modes.json").write_text(json.dumps(_finite(result), indent=2, default=str) + "\n")
-    (out / "run.json").write_text(json.dumps(_finite(run_record(args, {"rig_metadata": info})), indent=2,
+    (out / "modes.json").write_text(json.dumps(finite_json(result), indent=2, default=str) + "\n")
+    (out / "run.json").write_text(json.dumps(finite_json(run_record(args, {"rig_metadata": info})), indent=2,
                                              default=str) + "\n")
 
 
