@@ -12,9 +12,8 @@ from typing import Any
 
 from feedrig.cli import Interrupted, RunFailed, UsageError, add_common, emit
 from feedrig.commands._common import interrupt_info, run_record, signals_ignored
+from feedrig.commands.tune_run import float_arg, int_arg
 from feedrig.commands.tune import (
-    _float,
-    _int,
     add_tuning_options,
     check_tuning_args,
     evaluator_from_args,
@@ -26,7 +25,7 @@ __all__ = ["add_parser", "run"]
 
 
 def _runs(s: str) -> int:
-    n = _int("--runs", 1, 10_000)(s)
+    n = int_arg("--runs", 1, 10_000)(s)
     if n < 2:
         raise UsageError(f"--runs: must be at least 2 (got {n}): the standard deviation and the "
                          "Mann-Whitney U test of the best fitness are undefined for one run per algorithm")
@@ -40,9 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "deviation and the Mann-Whitney U test are undefined for one run)")
     p.add_argument("--algorithms", default="aga,ga,cmaes,de", metavar="A,B,...",
                    help="algorithms to compare, the first is the reference of the tests (default aga,ga,cmaes,de)")
-    p.add_argument("--budget", type=_int("--budget", 1, 10**9), default=None, metavar="EVALS",
+    p.add_argument("--budget", type=int_arg("--budget", 1, 10**9), default=None, metavar="EVALS",
                    help="evaluations per run for every algorithm (default population x (generations + 1))")
-    p.add_argument("--reach", type=_float("--reach"), default=None, metavar="F",
+    p.add_argument("--reach", type=float_arg("--reach"), default=None, metavar="F",
                    help="count the runs whose best fitness reaches F (default: the fitness of the paper's "
                         "AGA gains, Table 3, on this rig)")
     add_tuning_options(p)

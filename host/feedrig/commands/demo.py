@@ -114,9 +114,9 @@ def run(args: argparse.Namespace) -> int:
     tuned = json.loads(buf.getvalue())
     result["tune"] = tuned
     if not args.json:
-        from feedrig.commands.tune import _text
+        from feedrig.commands.tune_run import tune_text
 
-        print(_text(tuned), flush=True)
+        print(tune_text(tuned), flush=True)
     if rc == 0 and not args.no_commissioning:
         rc = commissioning(args, result)
     if args.json:

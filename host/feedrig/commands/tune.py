@@ -4,28 +4,18 @@ inside a safety envelope, on one or several payloads, on several worker rigs."""
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-from feedrig.cli import (Interrupted, RunFailed, UsageError, add_common, emit, float_option, int_option,
+from feedrig.cli import (Interrupted, RunFailed, UsageError, add_common, emit, float_option,
                          parse_float_list)
-from feedrig.commands._common import EvalLog, interrupt_info, run_record, signals_ignored, table
+from feedrig.commands._common import EvalLog, run_record, signals_ignored
+from feedrig.commands.tune_run import (float_arg, int_arg, progress_bar, save_interrupted, show_progress, tune_text,
+                                      write_run_state)
 
 __all__ = ["add_parser", "run", "add_tuning_options", "evaluator_from_args", "space_from_args",
            "check_tuning_args", "progress_bar"]
-
-
-def _int(name: str, lo: int, hi: int | None = None) -> Callable[[str], int]:
-    """An integer option in [lo, hi] (cli.int_option: the one place options are checked)."""
-    return int_option(name, lo, hi)
-
-
-def _float(name: str, positive: bool = False, allow_inf: bool = False,
-           hi: float | None = None) -> Callable[[str], float]:
-    """A finite number (> 0 with ``positive``; 'off' for infinity with ``allow_inf``)."""
-    return float_option(name, 0.0 if positive else None, hi, lo_open=positive, off=allow_inf)
 
 
 def add_tuning_options(p: argparse.ArgumentParser) -> None:
@@ -33,9 +23,9 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     from feedrig.tuning import ALGORITHMS
 
     g = p.add_argument_group("search")
-    g.add_argument("--population", type=_int("--population", 4, 100_000), default=None, metavar="N",
+    g.add_argument("--population", type=int_arg("--population", 4, 100_000), default=None, metavar="N",
                    help="population (AGA/GA/DE: default 50; CMA-ES lambda: default 8); at least 4")
-    g.add_argument("--generations", type=_int("--generations", 0, 1_000_000), default=100, metavar="G",
+    g.add_argument("--generations", type=int_arg("--generations", 0, 1_000_000), default=100, metavar="G",
                    help="generations (default 100); also sets the evaluation budget, the same for every "
                         "algorithm: population x (G + 1) with the AGA's population (50 unless --population), "
                         "5050 for the defaults; CMA-ES (lambda 8) runs the generations that use that budget")
@@ -44,22 +34,22 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     t = p.add_argument_group("test and rigs")
     t.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=None,
                    metavar="M", help="step height [m] (default 0.1; the paper objective's one step)")
-    t.add_argument("--duration", type=_float("--duration", positive=True, hi=100.0), default=None, metavar="S",
+    t.add_argument("--duration", type=float_arg("--duration", positive=True, hi=100.0), default=None, metavar="S",
                    help="recorded length [s] (default 0.1; commissioning: every test's, default per move)")
     t.add_argument("--loads", default=None, metavar="KG,KG,...",
                    help="score every candidate on each payload [kg] (one rig each) and combine")
     t.add_argument("--combine", default="worst", metavar="worst|mean",
                    help="how payloads combine: worst (min fitness, default) or mean")
-    t.add_argument("--workers", type=_int("--workers", 1, 1024), default=None, metavar="N",
+    t.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, metavar="N",
                    help="evaluating processes: this one and N - 1 workers, each with its own rig(s) over the chosen link "
                         "(default: one per core; --link can allows only 1, with a single load)")
     e = p.add_argument_group("safety envelope (pushed to the drive before the trials)")
     e.add_argument("--travel-m", default=None, metavar="MIN,MAX",
                    help="travel window [m] (default: the rig's, else [-0.05, amplitude + 0.05])")
-    e.add_argument("--current-limit-a", type=_float("--current-limit-a", positive=True, allow_inf=True),
+    e.add_argument("--current-limit-a", type=float_arg("--current-limit-a", positive=True, allow_inf=True),
                    default=None, metavar="A",
                    help="over-current trip [A] ('off' for none; default: the rig's, else 1.5 x its current limit, else off)")
-    e.add_argument("--following-error-m", type=_float("--following-error-m", positive=True), default=None,
+    e.add_argument("--following-error-m", type=float_arg("--following-error-m", positive=True), default=None,
                    metavar="M", help="following-error trip [m] (default: the rig's, else |amplitude| + 0.05)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
     _ = ALGORITHMS
@@ -146,45 +136,13 @@ def evaluator_from_args(args: argparse.Namespace) -> Any:
         raise UsageError(str(e)) from None
 
 
-class progress_bar:
-    """A tqdm bar on stderr (generation, best and mean fitness, evaluations
-    per second) when ``enabled``; a no-op otherwise."""
-
-    def __init__(self, enabled: bool, total: int | None, desc: str) -> None:
-        self.bar: Any = None
-        self.t0 = time.perf_counter()
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, desc=desc, unit="gen", file=sys.stderr, leave=False)
-
-    def __call__(self, p: Any) -> None:
-        if self.bar is None:
-            return
-        dt = max(time.perf_counter() - self.t0, 1e-9)
-        self.bar.update(1)
-        self.bar.set_postfix_str(f"gen {p.generation} best {p.best_fitness:.4g} mean {p.mean_fitness:.4g} "
-                                 f"{p.evaluations / dt:.0f} eval/s", refresh=False)
-
-    def __enter__(self) -> progress_bar:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
-def show_progress(args: argparse.Namespace) -> bool:
-    return (not args.json) and (not args.no_progress) and sys.stderr.isatty()
-
-
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("tune", help="tune the five servo gains on a rig (AGA, GA, CMA-ES, DE)")
     p.add_argument("--algorithm", default="aga", metavar="aga|aga-prose|ga|cmaes|de",
                    help="aga (the paper's printed AGA, default), aga-prose, ga, cmaes, de")
-    p.add_argument("--target-fitness", type=_float("--target-fitness"), default=None, metavar="F",
+    p.add_argument("--target-fitness", type=float_arg("--target-fitness"), default=None, metavar="F",
                    help="stop once the best fitness reaches F")
-    p.add_argument("--max-evaluations", type=_int("--max-evaluations", 1, 10**9), default=None, metavar="N",
+    p.add_argument("--max-evaluations", type=int_arg("--max-evaluations", 1, 10**9), default=None, metavar="N",
                    help="the evaluation budget: never evaluate more than N gain sets, whatever the algorithm "
                         "(default population x (generations + 1), as feedrig compare)")
     p.add_argument("--resume", default=None, metavar="DIR",
@@ -330,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     with evaluator_from_args(args) as ev:
         # the run folder from the start: run.json says "running" until it says how the run ended
         out.mkdir(parents=True, exist_ok=True)
-        _write_run_state(out, args, "running", resumed=resumed)
+        write_run_state(out, args, "running", resumed=resumed)
         for g, r in replay:  # --resume: the recorded evaluations answer without a rig run
             ev.cache.put(g, r)
         log = EvalLog(out / EvalLog.NAME, ev.evaluate, replay)
@@ -359,7 +317,7 @@ def run(args: argparse.Namespace) -> int:
                 partial = getattr(e, "result", res)
                 log.append(ev.partial_results())  # the finished part of the batch in flight
                 log.close()
-                payload = _save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
+                payload = save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
             raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
         log.close()
         info = ev.describe()
@@ -400,29 +358,10 @@ def run(args: argparse.Namespace) -> int:
     write_tune_folder(out, args, result, res, payloads, before_traces, after_traces)
     if not feasible:
         if not args.json:
-            emit(args, result, _text(result))
+            emit(args, result, tune_text(result))
         raise RunFailed(result["failure"], result)
-    emit(args, result, _text(result))
+    emit(args, result, tune_text(result))
     return 0
-
-
-def _text(r: dict[str, Any]) -> str:
-    rows: list[tuple[str, Any, str]] = []
-    if r["best_gains"]:
-        from feedrig.tuning_outputs import GENE_UNITS
-
-        for k, v in r["best_gains"].items():
-            rows.append((k, v, GENE_UNITS[k]))
-    rows += [("best fitness", r["best_fitness"], ""),
-             ("non-optimised fitness", r["before"]["fitness"], r["before"]["reason"]),
-             ("evaluations", r["evaluations"], f"of a budget of {r['budget']} ({r['infeasible']} infeasible)"),
-             ("generations", r["generations"], r["stop_reason"]),
-             ("tune wall time", r["tune_wall_s"], "s")]
-    if r["after"]:
-        a, b = r["after"]["loads"][0], r["before"]["loads"][0]
-        for key, unit in (("settling_time_s", "s"), ("overshoot_pct", "%"), ("iae", "m s")):
-            rows.append((f"{key} before -> after", f"{b.get(key, float('nan')):.4g} -> {a.get(key, float('nan')):.4g}", unit))
-    return table(rows) + f"\nrun folder: {r['run_dir']}"
 
 
 def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any], res: Any,
@@ -493,54 +432,3 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
     return files
 
 
-# ---- an interrupted tune -------------------------------------------------------------------------
-
-
-def _write_run_state(out: Path, args: argparse.Namespace, state: str, **extra: Any) -> dict[str, Any]:
-    """run.json with ``state`` (running, interrupted; write_tune_folder writes complete)."""
-    from feedrig.tuning_outputs import write_json
-
-    rec = run_record(args, {"kind": "tune", "state": state})
-    for k in ("space", "travel_window", "payloads", "resumed_from"):
-        rec["arguments"].pop(k, None)
-    rec.update({k: v for k, v in extra.items() if v is not None})
-    write_json(out / "run.json", rec)
-    return rec
-
-
-def _save_interrupted(out: Path, args: argparse.Namespace, e: BaseException, partial: Any, log: EvalLog,
-                      payloads: list[float], resumed: dict[str, Any] | None) -> dict[str, Any]:
-    """The run folder of an interrupted tune: run.json (state interrupted, the signal and
-    reason), evaluations.jsonl (every evaluation finished), history.csv / history.json /
-    generations.csv (the evaluations and generations of the completed batches), best_so_far.json
-    and result.json. No gain files (.h, .dcf, best_gains.json): the run has no result yet.
-    Returns the JSON object of the command's output."""
-    from feedrig.tuning_outputs import history_json, write_generations_csv, write_history_csv, write_json
-
-    files = ["run.json", EvalLog.NAME, "result.json"]
-    best = log.best()
-    intr = interrupt_info(e, out, evaluations=len(log.entries),
-                          resume=f"feedrig tune --resume {out}")
-    _write_run_state(out, args, "interrupted", interrupted=intr, resumed=resumed)
-    if partial is not None:
-        write_history_csv(out / "history.csv", partial, payloads)
-        write_json(out / "history.json", history_json(partial))
-        write_generations_csv(out / "generations.csv", partial.history)
-        files += ["history.csv", "history.json", "generations.csv"]
-    best_d = None
-    if best is not None:
-        best_d = {"gains": best[0].as_dict(), "fitness": best[1], "algorithm": args.algorithm, "seed": args.seed,
-                  "note": "best feasible gain set so far of an interrupted tune (not a finished result)"}
-        write_json(out / "best_so_far.json", best_d)
-        files.append("best_so_far.json")
-    result = {"state": "interrupted", "interrupted": intr, "algorithm": args.algorithm, "seed": args.seed,
-              "evaluations": len(log.entries),
-              "generations": len(partial.history) if partial is not None else 0,
-              "best_so_far": best_d, "run_dir": str(out), "files": files}
-    write_json(out / "result.json", result)
-    if not args.json:
-        sys.stdout.write(f"tune interrupted ({intr['reason']}) after {len(log.entries)} evaluations"
-                         + (f", best fitness so far {best[1]:.6g}" if best else "")
-                         + f"\nrun folder: {out}\nresume: feedrig tune --resume {out}\n")
-        sys.stdout.flush()
-    return result

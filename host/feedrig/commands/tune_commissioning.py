@@ -235,7 +235,7 @@ def _verify(args: argparse.Namespace, cfg: Any, gains: Any) -> dict[str, Any]:
 def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: int) -> int:
     from feedrig import _native
     from feedrig.commands._common import EvalLog, signals_ignored
-    from feedrig.commands.tune import _save_interrupted, _write_run_state, progress_bar, show_progress
+    from feedrig.commands.tune_run import progress_bar, save_interrupted, show_progress, write_run_state
     from feedrig.rig import resolve_rig
     from feedrig.tuning import RigEvaluator, space_dict, tune
     from feedrig.tuning_outputs import default_run_dir
@@ -254,7 +254,7 @@ def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: 
         raise UsageError(str(e)) from None
     with ev:
         out.mkdir(parents=True, exist_ok=True)
-        _write_run_state(out, args, "running", resumed=resumed)
+        write_run_state(out, args, "running", resumed=resumed)
         for g, r in replay:
             ev.cache.put(g, r)
         log = EvalLog(out / EvalLog.NAME, ev.evaluate, replay)
@@ -279,7 +279,7 @@ def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: 
                 partial = getattr(e, "result", res)
                 log.append(ev.partial_results())
                 log.close()
-                payload = _save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
+                payload = save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
             raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
         log.close()
         info = ev.describe()
