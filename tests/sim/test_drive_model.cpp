@@ -7,6 +7,7 @@
 #include <string>
 
 #include "feedrig/sim/rig.hpp"
+#include "rig_text.hpp"
 
 using namespace feedrig::sim;
 
@@ -20,41 +21,16 @@ fr_actuation_t volts(const Plant& p, double v, int enable = 1) {
   return a;
 }
 
-std::string key_of(const std::string& text) {
-  try {
-    parse_rig(text, ".", "t.toml");
-  } catch (const RigError& e) {
-    return e.key();
-  }
-  return "<no error>";
-}
+std::string key_of(const std::string& text) { return test::error_key(text); }
 
-const std::string kRig = R"(
-schema = "feedrig-rig"
-version = 1
-name = "t"
-[timing]
-tick_hz = 20000
-[motor]
-resistance_ohm = 7.5
-inductance_h = 0.0385
-thrust_constant_n_a = 94.9
-back_emf_v_s_m = 0.2
-[power_stage]
-lag_s = 1e-4
-bus_voltage_v = 300
-[mechanics]
-model = "rigid"
-mass_kg = 14.9
-)";
+// the minimal rig with a 300 V bus (the SVPWM limit's input)
+const std::string kRig = [] {
+  std::string s = test::kMinimalRig;
+  const std::string lag = "lag_s = 1e-4\n";
+  return s.replace(s.find(lag), lag.size(), lag + "bus_voltage_v = 300\n");
+}();
 
-std::string with(const std::string& base, const std::string& from, const std::string& to) {
-  const auto p = base.find(from);
-  REQUIRE(p != std::string::npos);
-  std::string s = base;
-  s.replace(p, from.size(), to);
-  return s;
-}
+using test::with;
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 
 #include "feedrig/sim/modal_analysis.hpp"
 #include "feedrig/sim/rig.hpp"
+#include "rig_text.hpp"
 
 using namespace feedrig::sim;
 
@@ -101,32 +102,8 @@ TEST_CASE("normal load: F_c = mu (m g + attraction + preload) + seals, a payload
 }
 
 TEST_CASE("normal load: mixed or misplaced keys are refused with the key named", "[friction][rig]") {
-  const std::string base = R"(
-schema = "feedrig-rig"
-version = 1
-name = "t"
-[timing]
-tick_hz = 20000
-[motor]
-resistance_ohm = 7.5
-inductance_h = 0.0385
-thrust_constant_n_a = 94.9
-back_emf_v_s_m = 0.2
-[power_stage]
-lag_s = 1e-4
-[mechanics]
-model = "rigid"
-mass_kg = 14.9
-[friction]
-)";
-  auto key_of = [&](const std::string& fr) -> std::string {
-    try {
-      parse_rig(base + fr, ".", "t.toml");
-    } catch (const RigError& e) {
-      return e.key();
-    }
-    return "<no error>";
-  };
+  const std::string base = test::kMinimalRig + "[friction]\n";
+  auto key_of = [&](const std::string& fr) { return test::error_key(base + fr); };
   CHECK(key_of("friction_coefficient = 0.003\ncoulomb_n = 10\n") == "friction.coulomb_n");
   CHECK(key_of("attraction_n = 1000\n") == "friction.attraction_n");
   CHECK(key_of("preload_n = 1000\n") == "friction.preload_n");

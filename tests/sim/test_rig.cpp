@@ -9,6 +9,7 @@
 
 #include "feedrig/sim/modal_io.hpp"
 #include "feedrig/sim/rig.hpp"
+#include "rig_text.hpp"
 
 using namespace feedrig::sim;
 
@@ -16,42 +17,9 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-const std::string kMinimal = R"(
-schema = "feedrig-rig"
-version = 1
-name = "t"
-[timing]
-tick_hz = 20000
-[motor]
-resistance_ohm = 7.5
-inductance_h = 0.0385
-thrust_constant_n_a = 94.9
-back_emf_v_s_m = 0.2
-[power_stage]
-lag_s = 1e-4
-[mechanics]
-model = "rigid"
-mass_kg = 14.9
-)";
-
-std::string with(const std::string& base, const std::string& from, const std::string& to) {
-  const auto p = base.find(from);
-  REQUIRE(p != std::string::npos);
-  std::string s = base;
-  s.replace(p, from.size(), to);
-  return s;
-}
-
-// The key of the RigError thrown for `text` ("<no error>" if none); what() in `msg`.
-std::string error_key(const std::string& text, std::string* msg = nullptr) {
-  try {
-    parse_rig(text, ".", "test.toml");
-  } catch (const RigError& e) {
-    if (msg) *msg = e.what();
-    return e.key();
-  }
-  return "<no error>";
-}
+const std::string& kMinimal = test::kMinimalRig;
+using test::error_key;
+using test::with;
 
 }  // namespace
 
