@@ -80,7 +80,7 @@ if [[ ! -f $build_dir/build.ninja ]]; then
     -Dlcm_DIR="$lcm_dir" -Dpybind11_DIR="$pybind_dir" \
     -DFEEDRIG_TESTS=ON -DFEEDRIG_SANITIZERS=ON -DFEEDRIG_BENCH=ON >/dev/null
 fi
-out=$(cmake --build "$build_dir" 2>&1) || { printf '%s\n' "$out" >&2; exit 1; }
+out=$(cmake --build "$build_dir" -j "$(nproc 2>/dev/null || echo 2)" 2>&1) || { printf '%s\n' "$out" >&2; exit 1; }
 if grep -qv -e '^ninja: no work to do' -e 'Re-checking globbed directories' <<<"$out"; then
   say "native build updated in $build_dir"
 fi

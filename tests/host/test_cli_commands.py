@@ -84,6 +84,19 @@ def test_failed_run_exits_1_with_the_reason_in_json(tmp_path: Path, capsys: pyte
     assert "travel_limit" in err
 
 
+def test_demo_says_when_a_long_duration_is_decimated(capsys: pytest.CaptureFixture[str]) -> None:
+    # 0.6 s at 20 kHz does not fit the trace buffer with the default channels (0.468 s): every
+    # sample-th tick, said in the text and in the JSON
+    rc, out, _ = run_cli(["demo", "--link", "linked", "--no-tune", "--duration", "0.6", "--out", ""], capsys)
+    assert rc == 0
+    assert "trace decimated: one sample every 2 ticks" in out
+    rc, out, _ = run_cli(["demo", "--link", "linked", "--no-tune", "--duration", "0.6", "--json", "--out", ""], capsys)
+    assert rc == 0
+    assert {r["decimation"] for r in json.loads(out)["table3"].values()} == {2}
+    rc, out, _ = run_cli(["demo", "--link", "linked", "--no-tune", "--out", ""], capsys)
+    assert rc == 0 and "decimated" not in out  # 0.1 s fits
+
+
 def test_demo_without_tune_and_with_a_tiny_tune(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = run_cli(["demo", "--link", "linked", "--no-tune", "--json", "--out", str(tmp_path / "a")], capsys)
     assert rc == 0

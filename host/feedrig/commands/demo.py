@@ -36,7 +36,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="the main job: the paper's gain sets, then an AGA tune, on the split LCM rig; "
                                     "then a commissioning tune on realistic")
     p.add_argument("--amplitude", type=float_option("--amplitude", -10.0, 10.0, nonzero=True, unit="m"), default=0.1, metavar="M", help="step height [m] (default 0.1)")
-    p.add_argument("--duration", type=float_option("--duration", 0.0, 100.0, lo_open=True, unit="s"), default=0.1, metavar="S", help="recorded length [s] (default 0.1)")
+    p.add_argument("--duration", type=float_option("--duration", 0.0, 100.0, lo_open=True, unit="s"), default=0.1, metavar="S",
+                   help="recorded length [s] (default 0.1); a test longer than the drive's trace buffer holds at "
+                        "20 kHz (0.468 s with the default channels) is recorded whole, sampled every N ticks "
+                        "(the smallest N that fits; said in the output, `decimation` in the JSON)")
     p.add_argument("--population", type=int_option("--population", 4, 100_000), default=20, help="AGA population (default 20)")
     p.add_argument("--generations", type=int_option("--generations", 0, 1_000_000), default=10, help="AGA generations (default 10)")
     p.add_argument("--no-tune", action="store_true", help="only the Table 3 steps")
@@ -72,6 +75,9 @@ def table3(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         lines.append(f"{name:<20} {r['settling_time_s']:>10.4f} {r['overshoot_pct']:>11.2f} {r['rise_time_s']:>8.4f} "
                      f"{r['iae']:>10.3e} {r['fitness']:>8.2f} {r['peak_current_a']:>9.1f}   "
                      f"{ps:>16.3f} {po:>12.0f}" + (f"  FAULT {r['faults']}" if r["faults"] else "") + "\n")
+    if first.get("decimation", 1) > 1:
+        lines.append(f"trace decimated: one sample every {first['decimation']} ticks ({first['sample_period_s']:.6g} s), "
+                     "the whole test in the drive's trace buffer\n")
     lines.append("Paper figures come from its unpublished ADAMS model; this model is not tuned to them "
                  "(docs/reproduction.md).\n")
     if args.out:
