@@ -22,13 +22,12 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from multiprocessing import get_context
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from feedrig.metrics import step_metrics
 from feedrig.optim import (
     AGA,
     CMAES,
@@ -47,17 +46,18 @@ from feedrig.optim import (
     run_optimiser,
 )
 from feedrig.optim.space import GENE_NAMES
-from feedrig.rig import (
-    DEFAULT_CHANNELS,
-    LinkError,
-    ParamRefused,
-    Rig,
-    StepTest,
-    Trace,
-    TraceError,
-    open_rig,
-    resolve_rig,
+from feedrig.rigset import (
+    COMBINES,
+    DEFAULT_MARGIN_M,
+    FITNESS_CHANNELS,
+    OVERCURRENT_OVER_LIMIT,
+    LoadTrace,
+    RigSet,
+    RigSpec,
+    SafetyEnvelope,
+    resolve_envelope,
 )
+from feedrig.rig import DEFAULT_CHANNELS, StepTest, resolve_rig
 
 __all__ = [
     "ALGORITHMS",
@@ -82,290 +82,10 @@ __all__ = [
 
 #: algorithm names of ``feedrig tune --algorithm``
 ALGORITHMS: tuple[str, ...] = ("aga", "aga-prose", "ga", "cmaes", "de")
-#: how the payloads of a robust run are combined
-COMBINES: tuple[str, ...] = ("worst", "mean")
-#: the channels a trial records: what the fitness and the history need
-FITNESS_CHANNELS: tuple[str, ...] = ("ref_m", "encoder_m", "i_meas_a")
-#: default margin of the travel window around the move, and of the
-#: following-error trip over the step amplitude [m]
-DEFAULT_MARGIN_M = 0.05
-#: default over-current trip as a multiple of the rig's current command limit
-OVERCURRENT_OVER_LIMIT = 1.5
-
-#: metrics of a trial kept in the history (besides fitness and reason)
-HISTORY_METRICS: tuple[str, ...] = (
-    "iae", "iso", "settling_time_s", "settled", "overshoot_pct", "rise_time_s",
-    "steady_state_error_m", "peak_current_a",
-)
-
-
-# ---- the safety envelope ----------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class SafetyEnvelope:
-    """The limits every trial runs in, as firmware parameters.
-
-    ``travel_min_m``/``travel_max_m``: the travel window (the move starts at
-    0 m); ``overcurrent_a``: the over-current trip on |i| (inf: off);
-    ``following_error_m``: the following-error trip on |r - x| (inf: off).
-    ``sources`` says where each came from: ``"user"``, ``"rig"`` or ``"default"``.
-    """
-
-    travel_min_m: float
-    travel_max_m: float
-    overcurrent_a: float
-    following_error_m: float
-    sources: Mapping[str, str] = field(default_factory=dict, compare=False)
-
-    def params(self) -> dict[str, float]:
-        """The firmware parameters to push (``Rig.set_params``)."""
-        return {"travel_min_m": self.travel_min_m, "travel_max_m": self.travel_max_m,
-                "overcurrent_a": self.overcurrent_a, "following_error_m": self.following_error_m}
-
-    def as_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = dict(self.params())
-        d["sources"] = dict(self.sources)
-        return d
-
-
-def resolve_envelope(
-    rig_drive: Mapping[str, float] | Iterable[tuple[str, float]],
-    amplitude_m: float,
-    *,
-    travel_m: tuple[float, float] | None = None,
-    current_limit_a: float | None = None,
-    following_error_m: float | None = None,
-    margin_m: float = DEFAULT_MARGIN_M,
-) -> SafetyEnvelope:
-    """The envelope of a tuning run: what the user gives, else what the rig
-    file's ``[drive]`` sets, else the defaults:
-
-    * travel window ``[min(0, A) - margin, max(0, A) + margin]`` (the start 0 m
-      and the target A with ``margin_m`` = 5 cm either side);
-    * over-current trip ``1.5 * i_limit_a`` when the rig limits the current
-      command, else off (the ideal paper rigs: the Table 3 gains draw 5-15 kA
-      peaks there, physically meaningless but part of the paper's model);
-    * following-error trip ``|A| + margin`` (a step starts with an error of
-      |A|, so the trip must exceed it).
-
-    Raises ValueError for a window that does not contain the start and the
-    target, a non-positive current limit, or a following-error trip at or below |A|.
-    """
-    drive = dict(rig_drive.items() if isinstance(rig_drive, Mapping) else rig_drive)
-    a = float(amplitude_m)
-    src: dict[str, str] = {}
-
-    def from_rig(name: str) -> float | None:
-        v = drive.get(name)
-        return float(v) if v is not None and math.isfinite(float(v)) else None
-
-    if travel_m is not None:
-        lo, hi = float(travel_m[0]), float(travel_m[1])
-        src["travel"] = "user"
-    else:
-        rlo, rhi = from_rig("travel_min_m"), from_rig("travel_max_m")
-        lo = rlo if rlo is not None else min(0.0, a) - margin_m
-        hi = rhi if rhi is not None else max(0.0, a) + margin_m
-        src["travel"] = "rig" if (rlo is not None or rhi is not None) else "default"
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ValueError(f"travel window: need finite MIN < MAX (got {lo:g}, {hi:g})")
-    if not (lo < min(0.0, a) and max(0.0, a) < hi):
-        raise ValueError(f"travel window [{lo:g}, {hi:g}] m must contain the start 0 m and the target "
-                         f"{a:g} m with room to spare")
-    if current_limit_a is not None:
-        oc = float(current_limit_a)
-        src["overcurrent"] = "user"
-    elif from_rig("overcurrent_a") is not None:
-        oc = float(drive["overcurrent_a"])
-        src["overcurrent"] = "rig"
-    elif from_rig("i_limit_a") is not None:
-        oc = OVERCURRENT_OVER_LIMIT * float(drive["i_limit_a"])
-        src["overcurrent"] = "rig i_limit_a x 1.5"
-    else:
-        oc = math.inf
-        src["overcurrent"] = "off (the rig sets no current limit)"
-    if not (oc > 0.0) or math.isnan(oc):
-        raise ValueError(f"current limit must be > 0 A (got {oc:g})")
-    if following_error_m is not None:
-        fe = float(following_error_m)
-        src["following_error"] = "user"
-    elif from_rig("following_error_m") is not None:
-        fe = float(drive["following_error_m"])
-        src["following_error"] = "rig"
-    else:
-        fe = abs(a) + margin_m
-        src["following_error"] = "default"
-    if math.isnan(fe) or not fe > abs(a):
-        raise ValueError(f"following-error limit must exceed the step amplitude {abs(a):g} m "
-                         f"(a step starts with that error; got {fe:g})")
-    return SafetyEnvelope(lo, hi, oc, fe, src)
-
-
-# ---- one process's rigs ----------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _RigSpec:
-    """Everything a process needs to open its rigs (picklable)."""
-
-    rig: str
-    link: str
-    payloads: tuple[float | None, ...]
-    seed: int
-    amplitude_m: float
-    duration_s: float
-    combine: str
-    envelope: SafetyEnvelope
-    channels: tuple[str, ...]
-    link_options: tuple[tuple[str, Any], ...] = ()
-    #: None: the paper's objective; else the commissioning objective's moves and constraints
-    commissioning: Any = None
-
-
-@dataclass
-class LoadTrace:
-    """A gain set's step test on one payload, with all its channels (for plots)."""
-
-    payload_kg: float
-    trace: Trace | None  # None when the run faulted and the link could not read the capture back
-    report: dict[str, Any]
-
-
-#: drive faults that say the transport failed (a sample late, missing or out of
-#: sequence; the plant node lost), not the gains: never scored as infeasible
-TRANSPORT_FAULTS = frozenset({"watchdog", "tick_sequence", "external"})
-
-
-def _run_not_transport_faulted(rig: Rig, test: StepTest, channels: Sequence[str]) -> Trace:
-    """rig.run, with a run that only a transport fault ended raised as LinkError: a score
-    must depend on the gains alone, not on how late a message was on a loaded machine."""
-    tr = rig.run(test, channels=channels, stop_on_fault=True)
-    if tr.faults and set(tr.faults) <= TRANSPORT_FAULTS:
-        raise LinkError(f"{rig.link.name}: the run ended on a transport fault ({', '.join(tr.faults)}), "
-                        "not on the gains")
-    return tr
-
-
-def _reason_with_load(reason: str, payload_kg: float, n_loads: int) -> str:
-    return reason if n_loads == 1 else f"{reason} ({payload_kg:g} kg)"
-
-
-class _RigSet:
-    """The rigs of one process (one per payload), opened once, with the envelope set."""
-
-    def __init__(self, spec: _RigSpec) -> None:
-        self.spec = spec
-        self.test = StepTest(spec.amplitude_m, spec.duration_s)
-        self.rigs: list[Rig] = []
-        self.runs = 0
-        self.link_retries = 0
-        try:
-            for p in spec.payloads:
-                rig = open_rig(spec.rig, link=spec.link, seed=spec.seed, payload_kg=p,
-                               channels=spec.channels, **dict(spec.link_options))
-                self.rigs.append(rig)
-                rig.set_params(spec.envelope.params())
-        except BaseException:
-            self.close()
-            raise
-        self.payloads_kg = [float(r.info["payload_kg"]) for r in self.rigs]
-
-    def close(self) -> None:
-        for r in self.rigs:
-            r.close()
-        self.rigs = []
-
-    def _run(self, rig: Rig, channels: Sequence[str]) -> tuple[Trace | None, list[str], dict[str, Any]]:
-        """Run the step; (trace or None, faults, status after a fault)."""
-        self.runs += 1
-        try:
-            try:
-                tr = _run_not_transport_faulted(rig, self.test, channels)
-            except LinkError:
-                # a transient transport failure (a lost message or a late tick
-                # over a split link, e.g. on a loaded machine): the test starts
-                # from rest again, so one re-run gives the same result; a
-                # second failure is the link's and raises
-                self.link_retries += 1
-                self.runs += 1
-                tr = _run_not_transport_faulted(rig, self.test, channels)
-        except TraceError:
-            # a faulted run whose capture the link cannot read back: the
-            # drive's status says what happened
-            st = rig.status()
-            if not st["faults"]:
-                raise
-            if set(st["faults"]) <= TRANSPORT_FAULTS:
-                raise LinkError(f"{rig.link.name}: a run ended on a transport fault ({', '.join(st['faults'])}) "
-                                "twice or could not be read back") from None
-            return None, list(st["faults"]), st
-        if tr.faults:
-            return tr, list(tr.faults), rig.status()
-        return tr, [], {}
-
-    def _score_load(self, rig: Rig, payload_kg: float, channels: Sequence[str]) -> tuple[dict[str, Any], Trace | None]:
-        tr, faults, st = self._run(rig, channels)
-        row: dict[str, Any] = {"payload_kg": payload_kg}
-        if faults:
-            first = st.get("first_fault") or faults[0]
-            row.update(fitness=0.0, reason=f"fault: {first}", faults=faults,
-                       fault_time_s=float(st["tick"]) * rig.tick_s if "tick" in st else None)
-            if tr is not None and tr.n_samples >= 2:
-                m = step_metrics(tr.t_s, tr["ref_m"], tr["encoder_m"], tr.channels.get("i_meas_a"),
-                                 step_start_s=0.0, amplitude_m=self.spec.amplitude_m, faulted=True)
-                row.update({k: m[k] for k in HISTORY_METRICS})
-            return row, tr
-        assert tr is not None
-        m = step_metrics(tr.t_s, tr["ref_m"], tr["encoder_m"], tr.channels.get("i_meas_a"),
-                         step_start_s=0.0, amplitude_m=self.spec.amplitude_m)
-        reason = "" if m["finite"] else "diverged"
-        row.update(fitness=float(m["fitness"]) if not reason else 0.0, reason=reason)
-        row.update({k: m[k] for k in HISTORY_METRICS})
-        return row, tr
-
-    def evaluate(self, gains: Gains) -> EvalResult:
-        """Score one gain set on every payload and combine."""
-        n = len(self.rigs)
-        rows: list[dict[str, Any]] = []
-        for rig, p in zip(self.rigs, self.payloads_kg):
-            try:
-                rig.set_gains(gains)
-            except ParamRefused as e:
-                return EvalResult(0.0, {"combine": self.spec.combine, "loads": rows,
-                                        "refused_param": e.param}, f"refused: {e.reason}")
-            row, _ = self._score_load(rig, p, self.spec.channels)
-            rows.append(row)
-            if row["reason"]:
-                # infeasible on one payload: infeasible (worst and mean); the
-                # remaining payloads are not run
-                return EvalResult(0.0, {"combine": self.spec.combine, "loads": rows},
-                                  _reason_with_load(row["reason"], p, n))
-        fs = [float(r["fitness"]) for r in rows]
-        f = min(fs) if self.spec.combine == "worst" else math.fsum(fs) / len(fs)
-        metrics: dict[str, Any] = {"combine": self.spec.combine, "loads": rows}
-        if n > 1:
-            metrics["worst_payload_kg"] = self.payloads_kg[int(np.argmin(fs))]
-        return EvalResult(f, metrics, "")
-
-    def traces(self, gains: Gains, channels: Sequence[str]) -> list[LoadTrace]:
-        """Every payload's trace with ``channels`` (the plots' before/after)."""
-        out: list[LoadTrace] = []
-        for rig, p in zip(self.rigs, self.payloads_kg):
-            try:
-                rig.set_gains(gains)
-            except ParamRefused as e:
-                out.append(LoadTrace(p, None, {"payload_kg": p, "fitness": 0.0, "reason": f"refused: {e.reason}"}))
-                continue
-            row, tr = self._score_load(rig, p, channels)
-            out.append(LoadTrace(p, tr, row))
-        return out
-
-
-def _make_rigset(spec: _RigSpec) -> Any:
+def _make_rigset(spec: RigSpec) -> Any:
     """The rigs of one process for the spec's objective."""
     if spec.commissioning is None:
-        return _RigSet(spec)
+        return RigSet(spec)
     from feedrig.commissioning import CommissioningRigSet
 
     return CommissioningRigSet(spec)
@@ -385,7 +105,7 @@ def _exit_on_term(signum: int, frame: Any) -> None:
     raise SystemExit(128 + signum)
 
 
-def _worker_main(conn: Any, spec: _RigSpec, cpu: int | None = None) -> None:
+def _worker_main(conn: Any, spec: RigSpec, cpu: int | None = None) -> None:
     import signal
 
     # a Ctrl-C reaches the whole process group: the calling process decides (it saves the run
@@ -438,7 +158,7 @@ def _picklable(e: BaseException) -> BaseException:
 class _Worker:
     """The calling process's end of one worker process."""
 
-    def __init__(self, ctx: Any, spec: _RigSpec, index: int, cpu: int | None = None) -> None:
+    def __init__(self, ctx: Any, spec: RigSpec, index: int, cpu: int | None = None) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child, spec, cpu), name=f"feedrig-tune-worker-{index}",
                                 daemon=True)
@@ -557,7 +277,7 @@ class RigEvaluator:
         link_options: Mapping[str, Any] | None = None,
         chunks_per_worker: int = 2,
         mp_context: str = "spawn",
-        cache: EvalCache | None = None,
+        cache: EvalCache[Gains, EvalResult] | None = None,
         pin_workers: bool = True,
         commissioning: Any = None,
     ) -> None:
@@ -597,7 +317,7 @@ class RigEvaluator:
             info["drive"], amplitude_m, travel_m=travel_m, current_limit_a=current_limit_a,
             following_error_m=following_error_m)
         self.payloads_kg = [float(_native.rig_info(str(path), p)["payload_kg"]) for p in payloads]
-        self.spec = _RigSpec(str(path), link, payloads, int(seed), float(amplitude_m), float(duration_s),
+        self.spec = RigSpec(str(path), link, payloads, int(seed), float(amplitude_m), float(duration_s),
                              combine, self.envelope, tuple(channels),
                              tuple(sorted((link_options or {}).items())), commissioning)
         self.commissioning = commissioning
@@ -620,7 +340,7 @@ class RigEvaluator:
         #: spent evaluating itself [s] (diagnostics)
         self.wait_s = 0.0
         self.local_busy_s = 0.0
-        self._local: _RigSet | None = None
+        self._local: RigSet | None = None
         self._workers: list[_Worker] = []
         #: the batch being evaluated and its results so far, by position (partial_results())
         self._batch: tuple[list[Gains], dict[int, EvalResult]] | None = None
@@ -672,31 +392,18 @@ class RigEvaluator:
 
     def evaluate(self, gains: Sequence[Gains]) -> list[EvalResult]:
         """One EvalResult per gain set, in order; each distinct new set is run once."""
-        todo: list[Gains] = []
-        seen: set[Gains] = set()
-        for g in gains:
-            if g in seen:
-                continue
-            if g in self.cache:
-                self.cache_hits += 1
-            else:
-                seen.add(g)
-                todo.append(g)
+        self.cache_hits += sum(1 for g in gains if g in self.cache)
+        out, todo = self.cache.resolve(list(gains), self._evaluate_new)
         if todo:
-            t0 = time.perf_counter()
-            results = self._run_batch(todo)
-            self.eval_time_s += time.perf_counter() - t0
-            self.evaluations += len(todo)
-            for g, r in zip(todo, results):
-                self.cache.put(g, r)
-            self._signal_hook()
-        fresh = dict(zip(todo, results)) if todo else {}
-        out: list[EvalResult] = []
-        for g in gains:
-            hit = fresh.get(g) or self.cache.get(g)
-            assert hit is not None
-            out.append(hit)
+            self._signal_hook()  # after the results are cached, as a real signal would find them
         return out
+
+    def _evaluate_new(self, todo: list[Gains]) -> list[EvalResult]:
+        t0 = time.perf_counter()
+        results = self._run_batch(todo)
+        self.eval_time_s += time.perf_counter() - t0
+        self.evaluations += len(todo)
+        return results
 
     def score(self, gains: Gains) -> EvalResult:
         return self.evaluate([gains])[0]

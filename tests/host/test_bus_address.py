@@ -23,13 +23,13 @@ pytestmark = pytest.mark.unit
 def run_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     monkeypatch.setenv("FEEDRIG_RUN_DIR", str(tmp_path))
     import feedrig.rig
-    import feedrig.tuning
+    import feedrig.rigset
 
     def refuse(*a: object, **k: object) -> None:
         raise AssertionError("a pair was started on an address in use")
 
     monkeypatch.setattr(feedrig.rig, "open_rig", refuse)
-    monkeypatch.setattr(feedrig.tuning, "open_rig", refuse)
+    monkeypatch.setattr(feedrig.rigset, "open_rig", refuse)  # the tuner's rigs
     return tmp_path
 
 

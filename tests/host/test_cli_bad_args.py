@@ -155,7 +155,7 @@ def no_rig(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
     """A clean working folder and run directory; opening any rig fails the test."""
     import feedrig.cli
     import feedrig.rig
-    import feedrig.tuning
+    import feedrig.rigset
 
     def refuse(*a: object, **k: object) -> None:
         raise AssertionError("a rig was opened before the bad argument was refused")
@@ -163,7 +163,7 @@ def no_rig(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
     monkeypatch.setattr(feedrig.rig, "open_rig", refuse)
     # one parser for all the cases (argparse parsers are reusable; building one takes ~0.1 s)
     monkeypatch.setattr(feedrig.cli, "build_parser", lambda: _PARSER)
-    monkeypatch.setattr(feedrig.tuning, "open_rig", refuse)
+    monkeypatch.setattr(feedrig.rigset, "open_rig", refuse)  # the tuner's rigs
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
