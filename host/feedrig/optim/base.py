@@ -1,6 +1,7 @@
 """Shared pieces of the optimisers: the ask/tell protocol, the per-generation
-history record and a base class that caches fitness by the exact gene tuple so
-that an individual whose genes did not change is never asked for again."""
+history record and a base class that caches fitness by the exact gene tuple (an
+:class:`~feedrig.optim.cache.EvalCache`) so that an individual whose genes did not change is
+never asked for again."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from typing import Callable, Protocol, Sequence, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from .cache import EvalCache
 from .space import GainSpace, Gains
 
 __all__ = [
@@ -139,7 +141,7 @@ class PopulationOptimiser(ABC):
         self.history: list[GenerationRecord] = []
         self.stop_reason = ""
         self.evaluations = 0
-        self._cache: dict[GeneKey, float] = {}
+        self._cache: EvalCache[GeneKey, float] = EvalCache(max_size=None)
         self._pending_pop: NDArray[np.float64] | None = None
         self._pending_keys: list[GeneKey] = []
         self._best_key: GeneKey | None = None
@@ -169,13 +171,7 @@ class PopulationOptimiser(ABC):
         pop = np.clip(np.asarray(self._propose(), dtype=np.float64), 0.0, 1.0)
         if pop.ndim != 2 or pop.shape[1] != self.space.dim or pop.shape[0] > self.batch_size:
             raise RuntimeError(f"{self.name}: bad proposed population shape {pop.shape}")
-        seen: set[GeneKey] = set()
-        keys: list[GeneKey] = []
-        for row in pop:
-            k: GeneKey = tuple(float(v) for v in row)
-            if k not in self._cache and k not in seen:
-                seen.add(k)
-                keys.append(k)
+        keys = self._cache.missing(tuple(float(v) for v in row) for row in pop)
         self._pending_pop = pop
         self._pending_keys = keys
         return [self.space.from_unit(np.array(k)) for k in keys]
@@ -192,11 +188,11 @@ class PopulationOptimiser(ABC):
             if not math.isfinite(f):
                 raise ValueError(f"{self.name}: fitnesses[{i}] must be finite (got {f})")
         for k, f in zip(self._pending_keys, fs):
-            self._cache[k] = f
+            self._cache.put(k, f)
         self.evaluations += len(fs)
         pop = self._pending_pop
         keys = [tuple(float(v) for v in row) for row in pop]
-        fit = np.array([self._cache[k] for k in keys], dtype=np.float64)
+        fit = np.array([self._cache.get(k) for k in keys], dtype=np.float64)
         self._pending_pop = None
         self._pending_keys = []
         i_best = int(np.argmax(fit))

@@ -9,7 +9,6 @@ one ``EvalResult`` per gain set in the same order.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
@@ -17,6 +16,7 @@ from numpy.typing import ArrayLike
 
 from ..metrics import step_metrics
 from .base import GenerationRecord, LoopOptimiser, Optimiser
+from .cache import EvalCache
 from .space import Gains
 
 __all__ = [
@@ -63,35 +63,6 @@ class EvalRecord:
     fitness: float
     metrics: Mapping[str, Any]
     reason: str
-
-
-class EvalCache:
-    """In-memory least-recently-used cache ``Gains -> EvalResult`` keyed by the
-    exact gain values."""
-
-    def __init__(self, max_size: int = 100_000) -> None:
-        if not isinstance(max_size, int) or max_size < 1:
-            raise ValueError(f"max_size must be an integer >= 1 (got {max_size!r})")
-        self.max_size = max_size
-        self._d: OrderedDict[Gains, EvalResult] = OrderedDict()
-
-    def __len__(self) -> int:
-        return len(self._d)
-
-    def __contains__(self, gains: object) -> bool:
-        return gains in self._d
-
-    def get(self, gains: Gains) -> EvalResult | None:
-        r = self._d.get(gains)
-        if r is not None:
-            self._d.move_to_end(gains)
-        return r
-
-    def put(self, gains: Gains, result: EvalResult) -> None:
-        self._d[gains] = result
-        self._d.move_to_end(gains)
-        while len(self._d) > self.max_size:
-            self._d.popitem(last=False)
 
 
 @dataclass(frozen=True)
@@ -142,41 +113,32 @@ class TuneInterrupted(KeyboardInterrupt):
 
 
 class _Driver:
-    def __init__(self, evaluate_batch: EvaluateBatch, cache: EvalCache) -> None:
+    def __init__(self, evaluate_batch: EvaluateBatch, cache: EvalCache[Gains, EvalResult]) -> None:
         self.evaluate_batch = evaluate_batch
         self.cache = cache
         self.records: list[EvalRecord] = []
         self.generation = 0
 
     def batch(self, gains: list[Gains]) -> list[EvalResult]:
-        todo: list[Gains] = []
-        seen: set[Gains] = set()
-        for g in gains:
-            if g not in self.cache and g not in seen:
-                seen.add(g)
-                todo.append(g)
-        if todo:
-            results = list(self.evaluate_batch(list(todo)))
-            if len(results) != len(todo):
-                raise ValueError(
-                    f"evaluate_batch returned {len(results)} results for {len(todo)} gain sets"
-                )
-            for g, r in zip(todo, results):
-                if not isinstance(r, EvalResult):
-                    raise ValueError(
-                        f"evaluate_batch must return EvalResult objects (got {type(r).__name__})"
-                    )
-                self.cache.put(g, r)
-                self.records.append(
-                    EvalRecord(len(self.records), self.generation, g, r.fitness, r.metrics, r.reason)
-                )
-        fresh = dict(zip(todo, results)) if todo else {}
-        out: list[EvalResult] = []
-        for g in gains:
-            hit = fresh.get(g) or self.cache.get(g)
-            assert hit is not None
-            out.append(hit)
+        out, _ = self.cache.resolve(gains, self._evaluate)
         return out
+
+    def _evaluate(self, todo: list[Gains]) -> list[EvalResult]:
+        """``evaluate_batch`` of gain sets never evaluated in this run, each recorded."""
+        results = list(self.evaluate_batch(list(todo)))
+        if len(results) != len(todo):
+            raise ValueError(
+                f"evaluate_batch returned {len(results)} results for {len(todo)} gain sets"
+            )
+        for g, r in zip(todo, results):
+            if not isinstance(r, EvalResult):
+                raise ValueError(
+                    f"evaluate_batch must return EvalResult objects (got {type(r).__name__})"
+                )
+            self.records.append(
+                EvalRecord(len(self.records), self.generation, g, r.fitness, r.metrics, r.reason)
+            )
+        return results
 
 
 def run_optimiser(
@@ -184,7 +146,7 @@ def run_optimiser(
     evaluate_batch: EvaluateBatch,
     *,
     progress: Callable[[Progress], None] | None = None,
-    cache: EvalCache | None = None,
+    cache: EvalCache[Gains, EvalResult] | None = None,
 ) -> TuneResult:
     """Drive ``optimiser`` to its stop and return the ``TuneResult``.
 
