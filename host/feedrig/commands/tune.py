@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from feedrig.cli import (Interrupted, RunFailed, UsageError, add_common, emit, float_option,
+from feedrig.cli import (RunFailed, UsageError, add_common, emit, float_option,
                          parse_float_list)
-from feedrig.commands._common import EvalLog, run_record, signals_ignored
-from feedrig.commands.tune_run import (float_arg, int_arg, progress_bar, save_interrupted, show_progress, tune_text,
+from feedrig.commands._common import EvalLog, run_record
+from feedrig.commands.tune_run import (float_arg, int_arg, interrupted_tune, progress_bar, show_progress, tune_text,
                                       write_run_state)
 
 __all__ = ["add_parser", "run", "add_tuning_options", "evaluator_from_args", "space_from_args",
@@ -313,12 +313,7 @@ def run(args: argparse.Namespace) -> int:
             after_score = ev.score(best) if best is not None else None
             after_traces = ev.traces(best) if best is not None else []
         except KeyboardInterrupt as e:
-            with signals_ignored():
-                partial = getattr(e, "result", res)
-                log.append(ev.partial_results())  # the finished part of the batch in flight
-                log.close()
-                payload = save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
-            raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
+            raise interrupted_tune(e, res, ev, log, out, args, resumed) from None
         log.close()
         info = ev.describe()
         rig_runs = ev.rig_runs

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from feedrig.cli import Interrupted, RunFailed, UsageError, emit, float_option, parse_float_list
+from feedrig.cli import RunFailed, UsageError, emit, float_option, parse_float_list
 
 __all__ = ["add_commissioning_options", "COMMISSIONING_DESTS", "config_from_args", "run_commissioning"]
 
@@ -234,8 +234,8 @@ def _verify(args: argparse.Namespace, cfg: Any, gains: Any) -> dict[str, Any]:
 
 def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: int) -> int:
     from feedrig import _native
-    from feedrig.commands._common import EvalLog, signals_ignored
-    from feedrig.commands.tune_run import progress_bar, save_interrupted, show_progress, write_run_state
+    from feedrig.commands._common import EvalLog
+    from feedrig.commands.tune_run import interrupted_tune, progress_bar, show_progress, write_run_state
     from feedrig.rig import resolve_rig
     from feedrig.tuning import RigEvaluator, space_dict, tune
     from feedrig.tuning_outputs import default_run_dir
@@ -275,12 +275,7 @@ def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: 
             best = res.best_gains if feasible else None
             after_traces = ev.traces(best) if best is not None else []
         except KeyboardInterrupt as e:
-            with signals_ignored():
-                partial = getattr(e, "result", res)
-                log.append(ev.partial_results())
-                log.close()
-                payload = save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
-            raise Interrupted(int(getattr(e, "signum", 2)), payload) from None
+            raise interrupted_tune(e, res, ev, log, out, args, resumed) from None
         log.close()
         info = ev.describe()
         rig_runs = ev.rig_runs

@@ -10,12 +10,12 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from feedrig.cli import float_option, int_option
-from feedrig.commands._common import EvalLog, interrupt_info, run_record, table
+from feedrig.cli import Interrupted, float_option, int_option
+from feedrig.commands._common import EvalLog, interrupt_info, run_record, signals_ignored, table
 from feedrig.tuning_outputs import GENE_UNITS, history_json, write_generations_csv, write_history_csv, write_json
 
 __all__ = ["int_arg", "float_arg", "progress_bar", "show_progress", "tune_text", "write_run_state",
-           "save_interrupted"]
+           "save_interrupted", "interrupted_tune"]
 
 
 def int_arg(name: str, lo: int, hi: int | None = None) -> Callable[[str], int]:
@@ -127,3 +127,17 @@ def save_interrupted(out: Path, args: argparse.Namespace, e: BaseException, part
                          + f"\nrun folder: {out}\nresume: feedrig tune --resume {out}\n")
         sys.stdout.flush()
     return result
+
+
+def interrupted_tune(e: BaseException, res: Any, ev: Any, log: EvalLog, out: Path, args: argparse.Namespace,
+                     resumed: dict[str, Any] | None) -> Interrupted:
+    """A tune stopped by SIGINT/SIGTERM (``e``): with the signals ignored, the finished part of
+    the batch in flight into the evaluation log, the run folder saved (:func:`save_interrupted`,
+    the run so far from ``e.result`` or ``res``); returns the :class:`~feedrig.cli.Interrupted`
+    to raise, with what the folder holds."""
+    with signals_ignored():
+        partial = getattr(e, "result", res)
+        log.append(ev.partial_results())  # the finished part of the batch in flight
+        log.close()
+        payload = save_interrupted(out, args, e, partial, log, list(ev.payloads_kg), resumed)
+    return Interrupted(int(getattr(e, "signum", 2)), payload)
