@@ -15,14 +15,6 @@ from feedrig.cli import RunFailed, UsageError, add_common, emit, float_option, i
 __all__ = ["add_parser", "run"]
 
 
-def _int(name: str, lo: int, hi: int | None = None) -> Any:
-    return int_option(name, lo, hi)
-
-
-def _float(name: str) -> Any:
-    return float_option(name)
-
-
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "reproduce", help="the paper's studies on this model, beside the paper's figures (report.md)",
@@ -38,20 +30,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--quick", action="store_true",
                    help=f"tiny optimiser study ({q.seeds} seeds, population {q.population}, {q.generations} "
                         f"generations) and {len(q.current_limits_a)} current limits: for tests and a first look")
-    p.add_argument("--seeds", type=_int("--seeds", 2, 10_000), default=None, metavar="N",
+    p.add_argument("--seeds", type=int_option("--seeds", 2, 10_000), default=None, metavar="N",
                    help=f"optimiser runs per algorithm (default {d.seeds}; the paper: 100)")
-    p.add_argument("--population", type=_int("--population", 4, 100_000), default=None, metavar="N",
+    p.add_argument("--population", type=int_option("--population", 4, 100_000), default=None, metavar="N",
                    help=f"population of the GA, both AGAs and DE (default {d.population}); CMA-ES keeps its "
                         f"default {DEFAULT_POPULATION['cmaes']}")
-    p.add_argument("--generations", type=_int("--generations", 1, 1_000_000), default=None, metavar="G",
+    p.add_argument("--generations", type=int_option("--generations", 1, 1_000_000), default=None, metavar="G",
                    help=f"sets the budget of every optimiser run: population x (G + 1) evaluations (default "
                         f"{d.generations}: {d.budget} evaluations)")
     p.add_argument("--algorithms", default=None, metavar="A,B,...",
                    help="optimisers of study 4, the first is the rank tests' reference (default "
                         f"{','.join(d.algorithms)})")
-    p.add_argument("--reach", type=_float("--reach"), default=None, metavar="F",
+    p.add_argument("--reach", type=float_option("--reach"), default=None, metavar="F",
                    help="count the runs reaching fitness F (default: the median best fitness of all runs)")
-    p.add_argument("--workers", type=_int("--workers", 1, 1024), default=None, metavar="N",
+    p.add_argument("--workers", type=int_option("--workers", 1, 1024), default=None, metavar="N",
                    help="worker processes for the optimiser runs (default: one per core; --quick and --link can: 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr even on a terminal")
     add_common(p)
