@@ -3,22 +3,29 @@
 from __future__ import annotations
 
 import os
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
-import matplotlib
+from feedrig.rig import Trace
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+__all__ = ["plot_responses", "plot_channels"]
 
-from feedrig.rig import Trace  # noqa: E402
 
-__all__ = ["plot_responses"]
+def _plt() -> Any:
+    """pyplot on the Agg backend, imported when a figure is drawn: importing this module
+    changes no backend (a notebook keeps its own) and loads no matplotlib."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def plot_responses(traces: Mapping[str, Trace], path: str | os.PathLike[str], *, title: str = "",
                    channel: str = "encoder_m", show_current: bool = True,
                    scale: float = 1e3, unit: str = "mm") -> None:
     """Overlay the responses of several traces on their (first) reference."""
+    plt = _plt()
     n_rows = 2 if show_current else 1
     fig, axes = plt.subplots(n_rows, 1, figsize=(8, 3.2 * n_rows + 0.6), sharex=True, squeeze=False)
     ax = axes[0][0]
@@ -45,6 +52,7 @@ def plot_responses(traces: Mapping[str, Trace], path: str | os.PathLike[str], *,
 
 
 def plot_channels(trace: Trace, names: Sequence[str], path: str | os.PathLike[str]) -> None:
+    plt = _plt()
     fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.0 * len(names) + 0.6), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         ax.plot(trace.t_s * 1e3, trace[name], lw=1.0)

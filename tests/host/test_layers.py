@@ -146,3 +146,19 @@ def test_a_cycle_is_found() -> None:
     # the cycle finder itself, on a graph with one cycle and a tail
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_matplotlib_only_when_a_figure_is_drawn() -> None:
+    # importing a feedrig module loads no matplotlib and switches no backend: its imports sit
+    # in the functions that draw (the CLI starts without it; a notebook keeps its backend)
+    bad = []
+    for m, p in MODULES.items():
+        tree = ast.parse(p.read_text())
+        top = [n for n in tree.body if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+        for stmt in top:
+            for node in ast.walk(stmt):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                if any(n == "matplotlib" or n.startswith("matplotlib.") for n in names):
+                    bad.append(f"{p.relative_to(PKG.parent)}:{node.lineno}")
+    assert not bad, "matplotlib imported at module level: " + ", ".join(bad)
