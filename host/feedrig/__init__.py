@@ -8,7 +8,7 @@
 """
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from feedrig.version import __version__
 
 from feedrig import frf, metrics
 from feedrig.optim.space import Gains, PAPER_TABLE3

@@ -492,7 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="exit status: 0 done; 1 a run that failed; 2 bad usage or input (one line on stderr, "
                             "nothing run); 130/143 interrupted by SIGINT/SIGTERM (run folder saved, marked "
                             "interrupted). With --json one JSON object on stdout.")
-    from feedrig import __version__
+    from feedrig.version import __version__
 
     parser.add_argument("--version", action="version", version=f"feedrig {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

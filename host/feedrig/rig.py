@@ -313,10 +313,10 @@ def resolve_rig(rig: str | os.PathLike[str]) -> Path:
 
 
 def _versions() -> dict[str, str]:
-    import feedrig
     from feedrig import _native
+    from feedrig.version import __version__
 
-    return {"feedrig": feedrig.__version__, "firmware": str(_native.FIRMWARE_VERSION),
+    return {"feedrig": __version__, "firmware": str(_native.FIRMWARE_VERSION),
             "numpy": np.__version__}
 
 

@@ -30,14 +30,14 @@ def run_record(args: argparse.Namespace, extra: Mapping[str, Any] | None = None)
     """The configuration, seed and versions of a run, for its results folder."""
     import numpy as np
 
-    import feedrig
     from feedrig import _native
+    from feedrig.version import __version__
 
     cfg = {k: (str(v) if not isinstance(v, (int, float, str, bool, type(None), list, dict)) else v)
            for k, v in vars(args).items() if k != "func" and not k.startswith("_")}
     argv = list(getattr(args, "_argv", sys.argv[1:]))
     rec = {"command": "feedrig " + " ".join(argv), "argv": argv, "arguments": cfg, "seed": args.seed,
-           "versions": {"feedrig": feedrig.__version__, "firmware": _native.FIRMWARE_VERSION,
+           "versions": {"feedrig": __version__, "firmware": _native.FIRMWARE_VERSION,
                         "numpy": np.__version__, "python": platform.python_version()}}
     if extra:
         rec.update(extra)
