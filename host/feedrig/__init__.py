@@ -10,8 +10,14 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+import logging as _logging
+
+# the library's diagnostics (retries, SDO resyncs, process starts and stops) go to the "feedrig"
+# logger hierarchy; an application decides where they go (nothing is printed unless it does)
+_logging.getLogger("feedrig").addHandler(_logging.NullHandler())
+
 from feedrig import frf, metrics
-from feedrig.optim.space import Gains, PAPER_TABLE3
+from feedrig.gains import PAPER_TABLE3, Gains
 from feedrig.rig import (
     DriveError,
     FeedrigError,

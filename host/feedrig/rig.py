@@ -16,17 +16,20 @@ the same trace bit for bit:
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Protocol, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from feedrig.optim.space import GENE_NAMES, Gains
+from feedrig.errors import DriveError, FeedrigError, LinkError, ParamRefused, RigFileError, TraceError
+from feedrig.gains import GENE_NAMES, Gains
+from feedrig.links.base import Link, Refusal, whole_test
 
 __all__ = [
     "FeedrigError",
@@ -53,38 +56,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-
-# ---- errors -------------------------------------------------------------------
-
-
-class FeedrigError(Exception):
-    """Base of feedrig's errors."""
-
-
-class RigFileError(FeedrigError, ValueError):
-    """A rig file that does not exist, does not parse, or has a bad value (names the key)."""
-
-
-class ParamRefused(FeedrigError, ValueError):
-    """The drive refused a parameter set; the previous set stays active."""
-
-    def __init__(self, param: str, reason: str, code: int = 0) -> None:
-        super().__init__(reason)
-        self.param = param
-        self.reason = reason
-        self.code = code
-
-
-class DriveError(FeedrigError, RuntimeError):
-    """The drive refused a command or faulted."""
-
-
-class LinkError(FeedrigError, RuntimeError):
-    """The link to the drive or the plant failed (timeout, lost process, bus error)."""
-
-
-class TraceError(FeedrigError, RuntimeError):
-    """A trace could not be read back whole and intact."""
+log = logging.getLogger(__name__)
 
 
 # ---- tests ------------------------------------------------------------------------
@@ -142,6 +114,19 @@ MOVE_V_MAX_M_S = 1.0e3
 MOVE_A_MAX_M_S2 = 1.0e6
 MOVE_J_MAX_M_S3 = 1.0e10
 
+
+def _check_profiled(move: TrapezoidTest | SCurveTest, j_max_m_s3: float | None = None) -> None:
+    """A profiled move's checks (the trapezoid's; the S-curve's adds its jerk limit)."""
+    d = float(move.distance_m)
+    if not np.isfinite(d) or d == 0.0 or abs(d) > 10.0:
+        raise ValueError(f"distance_m must be finite, non-zero and |d| <= 10 m (got {move.distance_m!r})")
+    _positive("v_max_m_s", move.v_max_m_s, MOVE_V_MAX_M_S)
+    _positive("a_max_m_s2", move.a_max_m_s2, MOVE_A_MAX_M_S2)
+    if j_max_m_s3 is not None:
+        _positive("j_max_m_s3", j_max_m_s3, MOVE_J_MAX_M_S3)
+    _positive("duration_s", move.duration_s, 100.0)
+
+
 @dataclass(frozen=True)
 class TrapezoidTest:
     """A profiled move of ``distance_m`` with speed and acceleration limits (the drive's
@@ -153,12 +138,7 @@ class TrapezoidTest:
     duration_s: float = 0.5
 
     def __post_init__(self) -> None:
-        d = float(self.distance_m)
-        if not np.isfinite(d) or d == 0.0 or abs(d) > 10.0:
-            raise ValueError(f"distance_m must be finite, non-zero and |d| <= 10 m (got {self.distance_m!r})")
-        _positive("v_max_m_s", self.v_max_m_s, MOVE_V_MAX_M_S)
-        _positive("a_max_m_s2", self.a_max_m_s2, MOVE_A_MAX_M_S2)
-        _positive("duration_s", self.duration_s, 100.0)
+        _check_profiled(self)
 
     kind = "trapezoid"
 
@@ -179,13 +159,7 @@ class SCurveTest:
     duration_s: float = 0.5
 
     def __post_init__(self) -> None:
-        d = float(self.distance_m)
-        if not np.isfinite(d) or d == 0.0 or abs(d) > 10.0:
-            raise ValueError(f"distance_m must be finite, non-zero and |d| <= 10 m (got {self.distance_m!r})")
-        _positive("v_max_m_s", self.v_max_m_s, MOVE_V_MAX_M_S)
-        _positive("a_max_m_s2", self.a_max_m_s2, MOVE_A_MAX_M_S2)
-        _positive("j_max_m_s3", self.j_max_m_s3, MOVE_J_MAX_M_S3)
-        _positive("duration_s", self.duration_s, 100.0)
+        _check_profiled(self, self.j_max_m_s3)
 
     kind = "scurve"
 
@@ -253,34 +227,6 @@ class Trace:
             and all(np.array_equal(self.channels[k].view(np.uint64), other.channels[k].view(np.uint64))
                     for k in self.channels)
         )
-
-
-# ---- links ---------------------------------------------------------------------------
-
-
-class Link(Protocol):
-    """What a Rig needs from a transport. Refusals come back as dicts
-    ``{"code", "param", "reason"}`` (None when accepted)."""
-
-    name: str
-
-    def rig_info(self) -> dict[str, Any]: ...
-    def read_params(self) -> dict[str, float]: ...
-    def write_params(self, values: Sequence[tuple[str, float]]) -> dict[str, Any] | None: ...
-    def enable(self) -> dict[str, Any] | None: ...
-    def disable(self) -> dict[str, Any] | None: ...
-    def clear_faults(self) -> dict[str, Any] | None: ...
-    def arm_trace(self, signals: Sequence[str], decimation: int, pre_trigger: int,
-                  length: int) -> dict[str, Any] | None: ...
-    def start_move(self, kind: str, amplitude_m: float, duration_s: float, frequency_hz: float = 0.0,
-                   v_max_m_s: float = 0.0, a_max_m_s2: float = 0.0,
-                   j_max_m_s3: float = 0.0) -> dict[str, Any] | None: ...
-    def reset_plant(self, seed: int) -> None: ...
-    def run_ticks(self, n: int, stop_on_fault: bool = True) -> int: ...
-    def status(self) -> dict[str, Any]: ...
-    def trace_info(self) -> dict[str, Any]: ...
-    def read_trace(self, channel: int, first: int, count: int) -> tuple[FloatArray, int | None] | dict[str, Any]: ...
-    def close(self) -> None: ...
 
 
 # ---- rig files -------------------------------------------------------------------------
@@ -351,7 +297,7 @@ def _int_in(name: str, v: Any, lo: int, hi: int) -> int:
     return int(v)
 
 
-def _raise_refusal(r: dict[str, Any] | None, exc: type[FeedrigError] = DriveError) -> None:
+def _raise_refusal(r: Refusal | None, exc: type[FeedrigError] = DriveError) -> None:
     if r is None:
         return
     if exc is ParamRefused:
@@ -481,14 +427,18 @@ class Rig:
         # passed positionally: keyword parsing is a measurable part of a linked run
         move = (test.kind, a["amplitude_m"], a["duration_s"], a.get("frequency_hz", 0.0),
                 a.get("v_max_m_s", 0.0), a.get("a_max_m_s2", 0.0), a.get("j_max_m_s3", 0.0))
-        run_test = getattr(link, "run_test", None)
-        if run_test is not None:  # in process: the steps below and the read-back in one native call
-            ran, refused, outcome, whole = run_test(chans, decimation, pre_trigger, length, self.seed,
-                                                    *move[:6], n_ticks, stop_on_fault, move[6])
-            _raise_refusal(refused, DriveError)
+        fast = whole_test(link)
+        if fast is not None:  # in process: the steps below and the read-back in one native call
+            res = fast.run_test(chans, decimation, pre_trigger, length, self.seed, *move[:6], n_ticks,
+                                stop_on_fault, move[6])
+            ran, whole = res.ticks_run, res.rows
+            _raise_refusal(res.refused, DriveError)
+            o = res.outcome
+            assert o is not None  # not refused: the outcome is there
             # the drive armed exactly these names (it takes only its own), in this order
-            (state, n, first_tick, trigger_tick, kept_pre, decim,
-             faults, first_fault, limit_events) = outcome
+            state, n, first_tick, trigger_tick = o.state, o.n_samples, o.first_tick, o.trigger_tick
+            kept_pre, decim = o.pre_trigger, o.decimation
+            faults, first_fault, limit_events = o.faults, o.first_fault, o.limit_events
             names: Sequence[str] = chans
         else:
             link.disable()
@@ -549,50 +499,19 @@ class Rig:
                     raise TraceError(str(r["reason"]))
                 reason = str(r["reason"])
                 last = reason[len("trace: "):] if reason.startswith("trace: ") else reason
+                log.info("%s; asking again", reason)
                 continue
             samples, crc = r
             # crc None: an in-process link, where no bytes crossed a transport
             if len(samples) == count and (crc is None or _crc32_f64(samples) == crc):
                 return samples
             last = f"chunk {first}+{count} of channel {channel}: CRC or length mismatch"
+            log.info("trace: %s; asking again", last)
         raise TraceError(f"trace: {last} after {self.RETRIES} re-requests")
 
 
 def _crc32_f64(samples: FloatArray) -> int:
     return zlib.crc32(np.ascontiguousarray(samples, dtype="<f8").tobytes()) & 0xFFFFFFFF
-
-
-class LinkedLink:
-    """The in-process link: firmware core and plant in this process."""
-
-    name = "linked"
-
-    def __init__(self, rig_path: Path, payload_kg: float | None, seed: int) -> None:
-        from feedrig import _native
-
-        try:
-            self._r = r = _native.LinkedRig(str(rig_path), payload_kg, seed)
-        except _native.RigFileError as e:
-            raise RigFileError(str(e)) from None
-        except RuntimeError as e:  # a value that only fails once the mechanics are assembled
-            raise RigFileError(f"rig: {rig_path}: {e}") from None
-        # the calls of every run bound once (no attribute lookup through __getattr__ per call)
-        self.disable, self.enable, self.clear_faults = r.disable, r.enable, r.clear_faults
-        self.reset_plant, self.arm_trace, self.start_move = r.reset_plant, r.arm_trace, r.start_move
-        self.run_ticks, self.status, self.trace_info = r.run_ticks, r.status, r.trace_info
-        #: Rig.run's steps and read-back in one call: (ticks run, None, outcome, rows (samples, channels))
-        #: or (ticks run, refusal, None, None); outcome = (trace state, samples, first tick, trigger tick,
-        #: pre-trigger samples, decimation, faults, first fault, limit events)
-        self.run_test = r.run_test
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._r, name)
-
-    def read_trace(self, channel: int, first: int, count: int) -> Any:
-        return self._r.read_trace(channel, first, count, False)
-
-    def close(self) -> None:
-        pass
 
 
 def check_rig(path: Path, payload_kg: float | None = None) -> None:
@@ -622,7 +541,9 @@ def open_rig(rig: str | os.PathLike[str] = "paper-flexible", link: str = "linked
     if link == "linked":
         if options:
             raise TypeError(f"unknown options for the linked link: {sorted(options)}")
-        lk: Link = LinkedLink(path, payload_kg, seed)  # type: ignore[assignment]
+        from feedrig.links.linked import LinkedLink
+
+        lk: Link = LinkedLink(path, payload_kg, seed)
         return Rig(lk, rig_path=path, seed=seed, payload_kg=payload_kg, channels=channels)
     check_rig(path, payload_kg)  # bad input (exit 2), not a process that exits at start (a LinkError)
     if link == "lcm":

@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "drive_service.hpp"
@@ -261,6 +262,24 @@ PYBIND11_MODULE(_native, m) {
     if (!mv) throw py::value_error("kind must be step, sine, trapezoid, excite or scurve");
     return fr_move_profile_s(&*mv);
   }, py::arg("kind"), py::arg("distance_m"), py::arg("v_max_m_s"), py::arg("a_max_m_s2"), py::arg("j_max_m_s3") = 0.0);
+  m.def("error_codes", []() {
+    // the firmware's result codes (fr_params.h) by name, and fr_strerror's text of each
+    static const std::pair<const char*, int32_t> codes[] = {
+        {"FR_OK", FR_OK}, {"FR_E_NAN", FR_E_NAN}, {"FR_E_RANGE", FR_E_RANGE},
+        {"FR_E_INCONSISTENT", FR_E_INCONSISTENT}, {"FR_E_UNKNOWN", FR_E_UNKNOWN}, {"FR_E_STATE", FR_E_STATE},
+        {"FR_E_NOT_INTEGER", FR_E_NOT_INTEGER}, {"FR_E_ARG", FR_E_ARG}, {"FR_E_BUSY", FR_E_BUSY}};
+    py::dict d;
+    for (const auto& [name, code] : codes) d[name] = py::make_tuple(code, std::string(fr_strerror(code)));
+    return d;
+  });
+  m.def("strerror", [](int32_t code) { return std::string(fr_strerror(code)); }, py::arg("code"));
+  m.def("move_kinds", []() {
+    // the firmware's move kinds (fr_refgen.h fr_move_kind_t) by the names the host uses
+    py::dict d;
+    for (const char* k : {"step", "sine", "trapezoid", "excite", "scurve"})
+      d[k] = static_cast<int>(make_move(k, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)->kind);
+    return d;
+  });
   m.def("signal_names", []() {
     std::vector<std::string> out;
     for (int s = 1; s < FR_SIG_COUNT; ++s) out.emplace_back(fr_signal_name(static_cast<fr_signal_t>(s)));

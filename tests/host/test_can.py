@@ -262,7 +262,7 @@ def test_slow_client_sdo_timeout_is_retried(monkeypatch: pytest.MonkeyPatch) -> 
         assert stalled, "the block acknowledgement was never delayed"
         (args0, first), (args1, second) = got[0], got[1]
         assert isinstance(first, dict) and first.get("transient") is True, first
-        assert "SDO abort 0x05040000 (SDO protocol timed out)" in first["reason"]
+        assert "SDO abort 0x05040000 (Timeout of transfer communication detected)" in first["reason"]
         assert "capture must hold" not in first["reason"]
         assert args1 == args0 and isinstance(second, tuple)  # the same chunk again, and it came
         assert tr.equal(ref), "the trace read back after the retry differs from the linked rig's"

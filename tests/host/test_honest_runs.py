@@ -293,7 +293,7 @@ def test_can_link_names_the_diverged_fault() -> None:
     """Over CAN the host reads the fault bits (0x2400) and names them by bit number, and
     decodes the EMCY code: bit 7 and 0x8500 are the divergence guard's (the drive side:
     tests/canopen/test_drive.cpp)."""
-    from feedrig.links import can_link
+    from feedrig.links import can_link, can_protocol
 
-    assert can_link._FAULT_NAMES[7] == "diverged"
+    assert can_protocol.FAULT_NAMES[7] == "diverged"
     assert "diverged" in can_link.emcy_text(0x8500)

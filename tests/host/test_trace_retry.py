@@ -220,8 +220,8 @@ def _window(x: np.ndarray) -> Callable[[], bytes]:
 
 
 @pytest.mark.parametrize("upload, text", [
-    (_abort(0x05040000), "transfer failed: SDO abort 0x05040000 (SDO protocol timed out)"),
-    (_abort(0x05040003), "transfer failed: SDO abort 0x05040003 (invalid sequence number)"),
+    (_abort(0x05040000), "transfer failed: SDO abort 0x05040000 (Timeout of transfer communication detected)"),
+    (_abort(0x05040003), "transfer failed: SDO abort 0x05040003 (Invalid sequence number)"),
     (_no_answer, "transfer failed: block upload: No SDO response received"),
     (_end_timeout_canopen_2_4, "transfer failed: block upload: No SDO response received"),
 ])
@@ -266,10 +266,10 @@ def test_resync_is_not_fooled_by_a_late_answer() -> None:
 
 @pytest.mark.parametrize("code, fr, hint", [
     (0x06090030, FR_E_RANGE, "out of range (the capture must hold the window); "
-                             "SDO abort 0x06090030 (value range of parameter exceeded)"),
+                             "SDO abort 0x06090030 (Value range of parameter exceeded)"),
     (0x08000022, FR_E_STATE, "not allowed in this axis state (the capture must hold the window); "
-                             "SDO abort 0x08000022 (not possible in the present device state)"),
-    (0x06020000, FR_E_RANGE, "SDO abort 0x06020000 (object does not exist)"),
+                             "SDO abort 0x08000022 (Data can not be transferred or stored to the application because of the present device state)"),
+    (0x06020000, FR_E_RANGE, "SDO abort 0x06020000 (Object does not exist)"),
 ])
 def test_can_read_trace_refusal(code: int, fr: int, hint: str) -> None:
     lk = _fake_can_link([_abort(code)])

@@ -43,9 +43,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Sequence, TypeVar
 
 from feedrig.cli import RunFailed, UsageError, add_common, emit, float_option, int_option
+from feedrig.errors import LinkError
 from feedrig.links import procs
 from feedrig.links.procs import DEFAULT_PREFIX, DEFAULT_URL
 
@@ -58,8 +59,12 @@ def _start_supervisor(argv: list[str], log_dir: Path, state_file: Path,
     reaped here) and wait until its state file says the pair is running. Returns the state and
     the deadline (monotonic) that the rest of `rig up` keeps to."""
     with open(log_dir / "supervisor.log", "ab") as log:
-        rc = subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
-                            timeout=wait_s, env={**os.environ, "PYTHONPATH": _pythonpath()}).returncode
+        try:
+            rc = subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
+                                timeout=wait_s, env={**os.environ, "PYTHONPATH": _pythonpath()}).returncode
+        except subprocess.TimeoutExpired:  # subprocess.run has killed it
+            raise RunFailed(f"rig up: the supervisor did not return within {wait_s:g} s (--wait); see "
+                            f"{log_dir / 'supervisor.log'}") from None
     if rc != 0:
         raise RunFailed(f"rig up: the supervisor did not start (status {rc}); see {log_dir / 'supervisor.log'}")
     deadline = time.monotonic() + wait_s
@@ -170,7 +175,46 @@ def run(args: argparse.Namespace) -> int:
 # ---- up -------------------------------------------------------------------------------------
 
 
+T = TypeVar("T")
+
+
+def _launch_pair(args: argparse.Namespace, link: str, key: str, rig_path: Path, bus_argv: Sequence[str],
+                 timeouts: Sequence[str], probe: Callable[[float], T], where: str) -> tuple[T, Path, Path, dict[str, Any]]:
+    """`rig up` on either bus: one pair per bus address ``key`` (an LCM prefix, a CAN interface),
+    the supervisor started with the options both buses share and ``bus_argv``, then ``probe``
+    (given the deadline) reaches the pair over its link; a pair that does not answer is stopped
+    again (RunFailed naming why). Returns what the probe returned, the state file, the log
+    folder and the state."""
+    state_file = procs.state_path(key, link)
+    why = procs.bus_conflict(link, key, starting="`feedrig rig up`")
+    if why:
+        raise UsageError(why)
+    state_file.unlink(missing_ok=True)
+    log_dir = state_file.with_suffix(".logs")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    argv = [sys.executable, "-m", "feedrig.links.supervisor", "--daemonize", "--link", link, "--state",
+            str(state_file), "--rig", str(rig_path), "--seed", str(int(getattr(args, "seed", 0) or 0)),
+            "--log-dir", str(log_dir), *bus_argv]
+    if getattr(args, "load_kg", None) is not None:
+        argv += ["--payload-kg", repr(float(args.load_kg))]
+    argv += _realtime_argv(args, log_dir)
+    for opt in timeouts:
+        v = getattr(args, opt)
+        if v is not None:
+            argv += ["--" + opt.replace("_", "-"), repr(float(v))]
+    _, deadline = _start_supervisor(argv, log_dir, state_file, args.wait)
+    try:
+        got = probe(deadline)
+    except LinkError as e:
+        state = procs.read_state(state_file)
+        _stop_supervisor(state, args.wait)
+        raise RunFailed(f"rig up: the pair does not answer {where} ({e}); {_why(state, state_file)}",
+                        {"state": state}) from None
+    return got, state_file, log_dir, procs.read_state(state_file) or {}
+
+
 def _up(args: argparse.Namespace) -> int:
+    from feedrig.links.lcm_link import LcmLink
     from feedrig.rig import resolve_rig
 
     rig_path = resolve_rig(getattr(args, "rig", "paper-flexible"))
@@ -181,49 +225,27 @@ def _up(args: argparse.Namespace) -> int:
         _check_firmware(args.firmware)
     for name in ("feedrig-plant",) if args.firmware is not None else ("feedrig-fw", "feedrig-plant"):
         procs.program(name)  # LinkError (exit 1) with "run make setup" when not built
-    state_file = procs.state_path(prefix)
-    why = procs.bus_conflict("lcm", prefix, starting="`feedrig rig up`")
-    if why:
-        raise UsageError(why)
-    state_file.unlink(missing_ok=True)
-    log_dir = state_file.with_suffix(".logs")
-    log_dir.mkdir(parents=True, exist_ok=True)
-    argv = [sys.executable, "-m", "feedrig.links.supervisor", "--daemonize", "--state", str(state_file),
-            "--rig", str(rig_path), "--prefix", prefix, "--url", url, "--tick-url", tick_url,
-            "--seed", str(int(getattr(args, "seed", 0) or 0)), "--log-dir", str(log_dir)]
-    if getattr(args, "load_kg", None) is not None:
-        argv += ["--payload-kg", repr(float(args.load_kg))]
-    argv += _realtime_argv(args, log_dir)
-    for opt in ("realtime_hz", "fw_tick_timeout_ms", "plant_tick_timeout_ms", "feedback_timeout_ms"):
-        v = getattr(args, opt)
-        if v is not None:
-            argv += ["--" + opt.replace("_", "-"), repr(float(v))]
-    if args.firmware is not None:
-        argv += ["--firmware", args.firmware]
-    state, deadline = _start_supervisor(argv, log_dir, state_file, args.wait)
-    # both answer over LCM (or report why not)
-    from feedrig.links.lcm_link import LcmLink
-    from feedrig.rig import LinkError
 
-    try:
+    def probe(deadline: float) -> dict[str, Any]:  # both answer over LCM (or report why not)
         if args.firmware is not None:  # a minimal drive: the plant answers, the drive answers one tick
             lk = LcmLink(rig_path, attach=True, prefix=prefix, lcm_url=url, tick_url=tick_url,
                          timeout_s=max(0.5, deadline - time.monotonic()), check=False)
             try:
-                info = lk.wait_foreign_ready(int(getattr(args, "seed", 0) or 0), deadline)
+                return lk.wait_foreign_ready(int(getattr(args, "seed", 0) or 0), deadline)
             finally:
                 lk.close()
-        else:
-            lk = LcmLink(rig_path, attach=True, prefix=prefix, lcm_url=url, tick_url=tick_url,
-                         timeout_s=max(0.5, deadline - time.monotonic()))
-            info = lk.rig_info()
-            lk.close()
-    except LinkError as e:
-        state = procs.read_state(state_file)
-        _stop_supervisor(state, args.wait)
-        raise RunFailed(f"rig up: the pair does not answer over LCM ({e}); {_why(state, state_file)}",
-                        {"state": state}) from None
-    state = procs.read_state(state_file) or {}
+        lk = LcmLink(rig_path, attach=True, prefix=prefix, lcm_url=url, tick_url=tick_url,
+                     timeout_s=max(0.5, deadline - time.monotonic()))
+        info = lk.rig_info()
+        lk.close()
+        return info
+
+    bus = ["--prefix", prefix, "--url", url, "--tick-url", tick_url]
+    if args.firmware is not None:
+        bus += ["--firmware", args.firmware]
+    info, state_file, log_dir, state = _launch_pair(
+        args, "lcm", prefix, rig_path, bus,
+        ("realtime_hz", "fw_tick_timeout_ms", "plant_tick_timeout_ms", "feedback_timeout_ms"), probe, "over LCM")
     out = {"action": "up", "prefix": prefix, "url": url, "tick_url": tick_url, "rig": info["name"],
            "rig_path": str(rig_path), "state_file": str(state_file), "log_dir": str(log_dir),
            "supervisor_pid": state.get("supervisor", {}).get("pid"),
@@ -414,7 +436,6 @@ def _down(args: argparse.Namespace) -> int:
 
 def _status(args: argparse.Namespace) -> int:
     from feedrig.links.lcm_link import LcmLink
-    from feedrig.rig import LinkError
 
     sel = _selected(args)
     if not sel:  # nothing up is a state, not a failure: exit 0, as `rig down` with nothing up
@@ -520,8 +541,6 @@ def _last_stats(state: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def _safe(lk: Any, what: str, problems: list[str], prefix: str, lines: list[str]) -> dict[str, Any] | None:
-    from feedrig.rig import LinkError
-
     try:
         return dict(getattr(lk, what)())
     except LinkError as e:
@@ -554,47 +573,28 @@ def check_can_if(ifname: str) -> None:
 
 def _up_can(args: argparse.Namespace) -> int:
     from feedrig.links import can_link
-    from feedrig.rig import LinkError, resolve_rig
+    from feedrig.rig import resolve_rig
 
     can_if = args.can_if or "vcan0"
     rig_path = resolve_rig(getattr(args, "rig", "paper-flexible"))
     check_can_if(can_if)
     for name in ("feedrig-fw", "feedrig-plant"):
         can_link.program(name)  # LinkError (exit 1) with "run make setup" when not built
-    state_file = procs.state_path(can_if, "can")
-    why = procs.bus_conflict("can", can_if, starting="`feedrig rig up`")
-    if why:
-        raise UsageError(why)
-    state_file.unlink(missing_ok=True)
-    log_dir = state_file.with_suffix(".logs")
-    log_dir.mkdir(parents=True, exist_ok=True)
     payload = getattr(args, "load_kg", None)
-    argv = [sys.executable, "-m", "feedrig.links.supervisor", "--daemonize", "--link", "can", "--can-if", can_if,
-            "--state", str(state_file), "--rig", str(rig_path), "--seed", str(int(getattr(args, "seed", 0) or 0)),
-            "--log-dir", str(log_dir)]
-    if payload is not None:
-        argv += ["--payload-kg", repr(float(payload))]
     can_mode = args.can_mode or "fd"
-    if can_mode != "fd":
-        argv += ["--can-mode", can_mode]
-    argv += _realtime_argv(args, log_dir)
-    for opt in ("fw_tick_timeout_ms", "plant_tick_timeout_ms", "feedback_timeout_ms"):
-        v = getattr(args, opt)
-        if v is not None:
-            argv += ["--" + opt.replace("_", "-"), repr(float(v))]
-    state, deadline = _start_supervisor(argv, log_dir, state_file, args.wait)
-    try:  # both nodes send heartbeats and the drive answers SDO (or: why not)
+
+    def probe(deadline: float) -> tuple[dict[str, Any], dict[str, Any]]:
+        # both nodes send heartbeats and the drive answers SDO (or: why not)
         lk = can_link.CanLink(rig_path, payload_kg=payload, attach=True, can_if=can_if, can_mode=can_mode,
                               timeout_s=max(0.5, deadline - time.monotonic()))
-        info = lk.rig_info()
-        st = lk.can_status()
+        got = lk.rig_info(), lk.can_status()
         lk.close()
-    except LinkError as e:
-        state = procs.read_state(state_file)
-        _stop_supervisor(state, args.wait)
-        raise RunFailed(f"rig up: the pair does not answer on {can_if} ({e}); {_why(state, state_file)}",
-                        {"state": state}) from None
-    state = procs.read_state(state_file) or {}
+        return got
+
+    bus = ["--can-if", can_if] + (["--can-mode", can_mode] if can_mode != "fd" else [])
+    (info, st), state_file, log_dir, state = _launch_pair(
+        args, "can", can_if, rig_path, bus, ("fw_tick_timeout_ms", "plant_tick_timeout_ms", "feedback_timeout_ms"),
+        probe, f"on {can_if}")
     out = {"action": "up", "link": "can", "can_if": can_if, "rig": info["name"], "rig_path": str(rig_path),
            "state_file": str(state_file), "log_dir": str(log_dir),
            "supervisor_pid": state.get("supervisor", {}).get("pid"),
@@ -613,7 +613,6 @@ def _up_can(args: argparse.Namespace) -> int:
 
 def _status_can(args: argparse.Namespace) -> int:
     from feedrig.links.can_link import CanLink
-    from feedrig.rig import LinkError
 
     sel = _selected(args)
     if not sel:  # nothing up: exit 0, as `rig down` with nothing up

@@ -1,6 +1,6 @@
 """The CAN link: firmware and plant as two CANopen nodes on a SocketCAN bus.
 
-:class:`CanLink` implements :class:`feedrig.rig.Link` with the ``canopen``
+:class:`CanLink` implements :class:`feedrig.links.base.Link` with the ``canopen``
 package (SDO, PDO, NMT, EMCY, :class:`canopen.BaseNode402`) over ``python-can``'s
 SocketCAN interface, and encodes the simulator-control frames of its own with
 ``cantools`` from the DBC (transport/can/feedrig.dbc): no frame is
@@ -26,22 +26,27 @@ from __future__ import annotations
 
 import logging
 import math
-import re
-import struct
 import os
 import queue
-import subprocess
-import tempfile
+import struct
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
+from feedrig.errors import LinkError
 from feedrig.links import procs
-from feedrig.rig import LinkError
+from feedrig.links.can_pair import CAN_MODES, CanProcessPair, program, recorded_can_mode
+from feedrig.links.base import STATUS_KEYS, Refusal, TraceChunk, refusal
+from feedrig.links.can_protocol import (CAUSES, FR_E_ARG, FR_E_NAN, FR_E_NOT_INTEGER, FR_E_RANGE, FR_E_STATE,
+                                        FR_E_UNKNOWN, INJECT, LIMIT_NAMES, MODE_TEST_MOVE, MOVE_KINDS,
+                                        RANGE_ABORTS, SIM_STATUS_TEXT, STATES, STRERROR, StatusSegments,
+                                        TRACE_STATES, abort_text, emcy_text, fault_name, param_reason,
+                                        transient_abort)
+
+log = logging.getLogger(__name__)
 
 __all__ = ["CanLink", "EDS_PATH", "DBC_PATH", "DBC_CLASSIC_PATH", "CAN_MODES", "abort_text", "emcy_text",
            "can_available"]
@@ -50,69 +55,6 @@ EDS_PATH = Path(__file__).resolve().parents[3] / "firmware" / "port" / "canopen"
 DBC_PATH = Path(__file__).resolve().parents[3] / "transport" / "can" / "feedrig.dbc"
 #: the segment frames of a classic bus (--can-mode classic)
 DBC_CLASSIC_PATH = DBC_PATH.with_name("feedrig-classic.dbc")
-CAN_MODES = ("fd", "classic")
-
-# firmware codes (fr_params.h) and their texts (fr_strerror)
-FR_OK, FR_E_NAN, FR_E_RANGE, FR_E_INCONSISTENT, FR_E_UNKNOWN, FR_E_STATE, FR_E_NOT_INTEGER, FR_E_ARG, FR_E_BUSY = (
-    0, -1, -2, -3, -4, -5, -6, -7, -8)
-_STRERROR = {0: "ok", -1: "not a finite number", -2: "out of range", -3: "inconsistent with another parameter",
-             -4: "unknown parameter", -5: "not allowed in this axis state", -6: "must be an integer",
-             -7: "malformed argument", -8: "a move is running"}
-_ABORTS = {
-    0x05030000: "toggle bit not alternated", 0x05040000: "SDO protocol timed out",
-    0x05040001: "command specifier not valid", 0x05040002: "invalid block size",
-    0x05040003: "invalid sequence number", 0x05040004: "CRC error",
-    0x06010001: "attempt to read a write-only object", 0x06010002: "attempt to write a read-only object",
-    0x06020000: "object does not exist", 0x06040043: "general parameter incompatibility",
-    0x06070010: "data type does not match, length of service parameter does not match",
-    0x06090011: "sub-index does not exist", 0x06090030: "value range of parameter exceeded",
-    0x06090031: "value of parameter written too high", 0x06090032: "value of parameter written too low",
-    0x08000000: "general error", 0x08000020: "data cannot be transferred or stored to the application",
-    0x08000022: "not possible in the present device state",
-}
-_EMCY = {
-    0x0000: "error reset", 0x2310: "over-current", 0x6100: "non-finite value in the loops",
-    0x8100: "communication: NMT left OPERATIONAL while enabled", 0x8120: "CAN error passive",
-    0x8130: "heartbeat of the plant node lost", 0x8140: "recovered from bus-off",
-    0x8200: "tick sequence: a sensor PDO lost, late or stale", 0x8210: "malformed PDO (length or format)",
-    0x8240: "unexpected SYNC length", 0x8250: "sensor samples missing (watchdog)",
-    0x8500: "diverged: the loop left every physical bound", 0x8611: "following error", 0x8612: "travel limit",
-    0x7305: "feedback lost: no sensor sample within the feedback time-out (incremental sensor 1 fault)",
-}
-_CAUSES = {0: "", 1: "lost sensor PDO", 2: "stale sensor PDO", 3: "malformed frame", 4: "bus-off",
-           5: "plant heartbeat timeout", 6: "error passive", 7: "plant stalled in a run",
-           8: "NMT left OPERATIONAL", 9: "drive fault", 10: "no sensor PDO within the feedback time-out"}
-#: fault bit number -> name (fr_fault_name); a bit not named here reads as fault_bit_N
-_FAULT_NAMES = {0: "overcurrent", 1: "following_error", 2: "travel_limit", 3: "nonfinite", 4: "watchdog",
-                5: "tick_sequence", 6: "external", 7: "diverged", 9: "feedback_lost"}
-
-
-def _fault_name(bit: int) -> str:
-    return _FAULT_NAMES.get(bit, f"fault_bit_{bit}")
-_LIMIT_NAMES = ["speed", "current", "voltage", "duty"]
-_STATES = ["disabled", "enabled", "running", "fault"]
-_TRACE_STATES = ["idle", "armed", "triggered", "done"]
-_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3, "excite": 4, "scurve": 5}
-_SIM_STATUS_TEXT = {0: "ok", 1: "refused", 2: "no actuation PDO from the drive in time",
-                    3: "an actuation PDO for a later tick or another epoch", 4: "stopped: the drive faulted",
-                    5: "stopped by STOP",
-                    6: "a tick missed its deadline (a late actuation, or a late SYNC from the master; --miss-policy fault)",
-                    7: "no SYNC from the master within the tick timeout (--sync external)"}
-INJECT = {"clear": 0, "drop_sensor": 1, "stale_sensor": 2, "malformed": 3, "drop_actuation": 4,
-          "duplicate": 5, "classic": 6, "drop_segment": 7, "delay": 8}
-MODE_TEST_MOVE = -16
-MODE_CSP = 8
-
-
-def abort_text(code: int) -> str:
-    return f"SDO abort 0x{code:08X} ({_ABORTS.get(code, 'unknown abort code')})"
-
-
-def emcy_text(code: int, cause: int = 0) -> str:
-    t = f"EMCY 0x{code:04X} {_EMCY.get(code, 'manufacturer-specific')}"
-    c = _CAUSES.get(cause, "")
-    return t + (f" ({c})" if c and c not in t else "")
-
 
 def can_available(ifname: str = "vcan0") -> bool:
     """Whether this machine has the SocketCAN interface up (else: scripts/can-vm.sh)."""
@@ -120,134 +62,6 @@ def can_available(ifname: str = "vcan0") -> bool:
         return (int(Path(f"/sys/class/net/{ifname}/flags").read_text(), 16) & 1) == 1
     except (OSError, ValueError):
         return False
-
-
-#: a setpoint / feedback filter's parameter (docs/filters.md): its filter and its field
-_FILTER_PARAM = re.compile(r"([iv]_filt\d+)_(type|f_hz|zeta|width_hz|depth_db)")
-
-
-def _num(v: float) -> str:
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.10g}"
-
-
-def program(name: str) -> Path:
-    """feedrig-fw / feedrig-plant of the build: the same programs as the LCM link, run with --link can."""
-    p = procs.build_dir() / procs._PROGRAMS[name]
-    if not os.access(p, os.X_OK):
-        raise LinkError(f"can: {name} --link can is not built (expected {p}); run `make setup`")
-    return p
-
-
-@dataclass
-class CanProcessPair:
-    """feedrig-fw --link can + feedrig-plant --link can on one interface."""
-
-    rig_path: Path
-    can_if: str = "vcan0"
-    payload_kg: float | None = None
-    seed: int = 0
-    node_id: int = 1
-    plant_node: int = 2
-    fw_tick_timeout_ms: float | None = None
-    plant_tick_timeout_ms: float | None = None
-    plant_heartbeat_ms: float | None = None
-    log_dir: Path | None = None
-    #: the drive's SDO server timeout (--sdo-timeout-ms); None: the drive's default (5 s)
-    fw_sdo_timeout_ms: float | None = None
-    #: "fd" (default) or "classic" (--can-mode classic on both programs)
-    can_mode: str = "fd"
-    #: the drive's parameter file, kept (derived from the rig when missing); None: the pair's own
-    #: (procs.pair_drive_params), removed when it stops
-    drive_params: Path | None = None
-    #: the drive's feedback time-out (--feedback-timeout-ms; None: its default, 2 s)
-    feedback_timeout_ms: float | None = None
-    #: real-time mode (docs/realtime.md): the plant's tick rate [Hz] (None: lockstep), both
-    #: processes' SCHED_FIFO priority (0: normal) and the real-time options
-    realtime_hz: float | None = None
-    rt_priority: int = 0
-    rt: procs.RealtimeOptions | None = None
-    #: SYNC following (docs/realtime.md): "external" = a foreign master produces the SYNC and the pair
-    #: follows it, one tick per SYNC; sync_period_us: its period, to judge a late SYNC (None: not judged)
-    sync: str = "own"
-    sync_period_us: float | None = None
-    children: dict[str, procs.Child] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.drive_params_path, self._owns_params = procs.pair_drive_params(self.drive_params, self.log_dir)
-
-    def argv(self, name: str) -> list[str]:
-        own, peer = (self.node_id, self.plant_node) if name == "feedrig-fw" else (self.plant_node, self.node_id)
-        config = (["--params", str(self.drive_params_path)] if name == "feedrig-fw"
-                  else ["--rig", str(self.rig_path), "--seed", str(int(self.seed))])
-        a = [str(program(name)), "--link", "can", *config, "--can-if", self.can_if,
-             "--node-id", str(own), "--peer-node", str(peer)]
-        if self.payload_kg is not None and name != "feedrig-fw":
-            a += ["--payload-kg", repr(float(self.payload_kg))]
-        t = self.fw_tick_timeout_ms if name == "feedrig-fw" else self.plant_tick_timeout_ms
-        if t is not None:
-            a += ["--tick-timeout-ms", repr(float(t))]
-        if name == "feedrig-fw" and self.plant_heartbeat_ms is not None:
-            a += ["--peer-heartbeat-ms", repr(float(self.plant_heartbeat_ms))]
-        if name == "feedrig-fw" and self.fw_sdo_timeout_ms is not None:
-            a += ["--sdo-timeout-ms", repr(float(self.fw_sdo_timeout_ms))]
-        if self.can_mode != "fd":
-            a += ["--can-mode", self.can_mode]
-        if self.realtime_hz and name == "feedrig-plant":
-            a += ["--realtime-hz", repr(float(self.realtime_hz))]
-        if self.sync == "external":
-            a += ["--sync", "external"]
-            if name == "feedrig-plant" and self.sync_period_us is not None:
-                a += ["--sync-period-us", repr(float(self.sync_period_us))]
-        if self.rt_priority:
-            a += ["--rt-priority", str(int(self.rt_priority))]
-        paced = self.realtime_hz or self.sync == "external"
-        rt = self.rt if paced else None
-        if rt is not None and name == "feedrig-fw":  # the plant paces and judges the misses; the drive: its CPU
-            rt = procs.RealtimeOptions(cpu_fw=rt.cpu_fw)
-        return a + procs.realtime_argv(name, self.feedback_timeout_ms, rt)
-
-    def start(self, *, new_session: bool = False) -> None:
-        procs.prepare_drive_params(self.rig_path, self.drive_params_path, self._owns_params)
-        for name in ("feedrig-fw", "feedrig-plant"):
-            argv = self.argv(name)
-            if self.log_dir is not None:
-                self.log_dir.mkdir(parents=True, exist_ok=True)
-                log_path: str | None = str(self.log_dir / f"{name}.log")
-                log: IO[bytes] = open(log_path, "w+b")  # noqa: SIM115
-            else:
-                log_path = None
-                log = tempfile.TemporaryFile()
-            try:
-                proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                        preexec_fn=None if new_session else procs._pdeathsig,
-                                        start_new_session=new_session, close_fds=True)
-            except OSError as e:
-                log.close()
-                self.stop()
-                raise LinkError(f"can: cannot start {name}: {e}") from None
-            self.children[name] = procs.Child(name, argv, proc, log, log_path)
-
-    def check(self, doing: str) -> None:
-        dead = [c for c in self.children.values() if c.poll() is not None]
-        if dead:
-            parts = []
-            for c in dead:
-                tail = c.log_tail(4)
-                parts.append(f"{c.name} --link can (pid {c.pid}) {procs.describe_exit(c.returncode)}"
-                             + (f"; its last output:\n{tail}" if tail else ""))
-            raise LinkError(f"can: {'; '.join(parts)} (while {doing})")
-
-    def stop(self, timeout_s: float = 3.0) -> dict[str, str]:
-        return procs.ProcessPair.stop(self, timeout_s)  # type: ignore[arg-type]
-
-
-def _recorded_can_mode(can_if: str) -> str:
-    """The --can-mode of the pair `feedrig rig up --link can` started on can_if ("fd" if none)."""
-    st = procs.read_state(procs.state_path(can_if, "can")) or {}
-    m = st.get("can_mode") or "fd"
-    return m if m in CAN_MODES else "fd"
 
 
 def _param_table() -> dict[str, dict[str, Any]]:
@@ -261,17 +75,6 @@ def _signal_ids() -> dict[str, int]:
 
     return {name: i + 1 for i, name in enumerate(_native.signal_names())}
 
-
-def _transient_abort(code: int) -> bool:
-    """An SDO abort of the transfer itself (CiA 301 classes 0x0503 toggle and 0x0504 protocol:
-    timed out, command, block size, sequence number, CRC): the transport failed, not the
-    request, so the same request may well succeed again (the Rig re-requests the chunk)."""
-    return (int(code) & 0xFFFF0000) in (0x05030000, 0x05040000)
-
-
-#: SDO aborts that mean the trace window itself cannot be read (outside the capture, or no
-#: finished capture): the only ones that say "the capture must hold the window".
-_RANGE_ABORTS = {0x06090030: FR_E_RANGE, 0x08000022: FR_E_STATE}
 
 #: the objects a resynchronisation reads in turn (read-only, expedited, always there): device
 #: type and the identity record. Each attempt asks for another, so a late answer to the one
@@ -321,7 +124,7 @@ class CanLink:
         if node_id == plant_node:
             raise ValueError(f"node_id and plant_node must differ (both {node_id})")
         if can_mode is None:  # fd; attached: the mode `feedrig rig up` recorded for the pair on can_if
-            can_mode = _recorded_can_mode(can_if) if attach else "fd"
+            can_mode = recorded_can_mode(can_if) if attach else "fd"
         if sync not in ("own", "external"):
             raise ValueError(f"sync must be own or external (got {sync!r})")
         if can_mode not in CAN_MODES:
@@ -344,9 +147,8 @@ class CanLink:
         self._params = _param_table()
         self._signals = _signal_ids()
         self._db = cantools.database.load_file(str(DBC_PATH))
-        self._db_classic = cantools.database.load_file(str(DBC_CLASSIC_PATH)) if can_mode == "classic" else None
-        self._status_segs: list[bytes] = []  # classic: SIM_STATUS payload chunks so far
-        self._status_bits = -1
+        self._segments = (StatusSegments(self._db, cantools.database.load_file(str(DBC_CLASSIC_PATH)))
+                          if can_mode == "classic" else None)
         self._seq = 0
         self._replies: queue.Queue[dict[str, Any]] = queue.Queue()
         self._sim_status: queue.Queue[dict[str, Any]] = queue.Queue()
@@ -442,43 +244,13 @@ class CanLink:
             pass
 
     def _on_sim_status(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if self._db_classic is not None:
-            self._on_sim_status_segment(bytes(data))
+        if self._segments is not None:  # classic: one of seven segments
+            whole = self._segments.feed(bytes(data))
+            if whole is not None:
+                self._sim_status.put(whole)
             return
         try:
             self._sim_status.put(self._db.decode_message(can_id, bytes(data), decode_choices=False))
-        except Exception:  # noqa: BLE001
-            pass
-
-    def _on_sim_status_segment(self, data: bytes) -> None:
-        """Classic mode: one of SIM_STATUS's seven segments (feedrig-classic.dbc), in order; the
-        payload, once whole, is decoded as the FD frame (feedrig.dbc). A segment out of order,
-        with other tick bits or of another length drops the payload so far."""
-        assert self._db_classic is not None
-        try:
-            if len(data) != 8:
-                raise ValueError("not an 8-byte segment")
-            seg = self._db_classic.decode_message("SIM_STATUS_SEG", data, decode_choices=False)
-        except Exception:  # noqa: BLE001
-            self._status_segs = []
-            return
-        index, bits = int(seg["seg_index"]), int(seg["seg_tick"])
-        if index == 0:
-            self._status_segs, self._status_bits = [], bits
-        elif index != len(self._status_segs) or bits != self._status_bits:
-            self._status_segs = []
-            return
-        self._status_segs.append(int(seg[f"bytes_{index}"]).to_bytes(7, "little"))
-        msg = self._db.get_message_by_name("SIM_STATUS")
-        if len(self._status_segs) * 7 < msg.length:
-            return
-        whole = b"".join(self._status_segs)
-        payload = whole[: msg.length]
-        self._status_segs = []
-        if any(whole[msg.length:]) or int.from_bytes(payload[:4], "little") & 31 != bits:
-            return
-        try:
-            self._sim_status.put(msg.decode(payload, decode_choices=False))
         except Exception:  # noqa: BLE001
             pass
 
@@ -494,7 +266,7 @@ class CanLink:
         cause = data[1] if len(data) > 1 else 0
         tick = int.from_bytes(data[2:5], "little") if len(data) >= 5 else 0
         e = {"code": f"0x{err.code:04X}", "register": err.register, "fault_bit": data[0] if data else 0xFF,
-             "cause": _CAUSES.get(cause, str(cause)), "tick": tick, "text": emcy_text(err.code, cause),
+             "cause": CAUSES.get(cause, str(cause)), "tick": tick, "text": emcy_text(err.code, cause),
              "time": err.timestamp}
         with self._lock:
             self.emcy.append(e)
@@ -558,46 +330,12 @@ class CanLink:
     # ---- refusals ------------------------------------------------------------------------------
 
     def _param_refusal(self, code: int, name: str, value: float, abort: int,
-                       staged: Sequence[tuple[str, float]] = ()) -> dict[str, Any]:
-        d = self._params.get(name)
-        reason = f"{name}: {_STRERROR.get(code, 'unknown error')}"
-        band = self._filter_band_reason(code, name, staged) if d is not None else None
-        if band is not None:
-            reason = band
-        elif d is not None and code in (FR_E_RANGE, FR_E_NAN, FR_E_NOT_INTEGER):
-            reason += (f" (allowed {d['range']}{', integer' if d['integer'] else ''} {d['unit']}, got "
-                       f"{_num(value)})")
-        elif code == FR_E_INCONSISTENT and name == "travel_max_m":
-            reason += " (travel_min_m must be below travel_max_m)"
-        elif code == FR_E_INCONSISTENT:
-            reason += " (a back-calculation tracking time must be at least its loop period)"
-        elif code == FR_E_STATE:
-            reason += " (may change only while the axis is disabled)"
+                       staged: Sequence[tuple[str, float]] = ()) -> Refusal:
+        def read(n: str) -> float:  # the drive's running value of a parameter
+            return float(self._sdo_read(0x2000 + self._params[n]["id"], 0))
+
         self.last_abort = abort
-        return {"code": code, "param": name, "reason": reason}
-
-    def _filter_band_reason(self, code: int, name: str, staged: Sequence[tuple[str, float]]) -> str | None:
-        """The drive's reason for a filter frequency or notch width outside its loop's band
-        (FR_E_INCONSISTENT; firmware/port/common/drive_service.cpp filter_refusal, the same text):
-        the set refused is the drive's running one with the transaction's values over it."""
-        m = _FILTER_PARAM.fullmatch(name)
-        if code != FR_E_INCONSISTENT or m is None or m.group(2) not in ("f_hz", "width_hz"):
-            return None
-        vals = dict(staged)
-
-        def p(n: str) -> float:
-            return float(vals[n]) if n in vals else float(self._sdo_read(0x2000 + self._params[n]["id"], 0))
-
-        max_hz = 0.9 * 0.5 / (p("tick_s") * p("speed_div"))
-        head = f"{name}: {_STRERROR[FR_E_INCONSISTENT]} (allowed (0, "
-        tail = ", below 0.45 / the speed loop's period tick_s x speed_div"
-        pre = m.group(1)
-        if m.group(2) == "f_hz":
-            return f"{head}{_num(max_hz)}) Hz{tail}, got {_num(p(pre + '_f_hz'))})"
-        f = p(pre + "_f_hz")
-        w = 2.0 * min(f, max_hz - f)
-        return (f"{head}{_num(w)}) Hz, the notch's band f_hz -+ width_hz/2 inside (0, {_num(max_hz)}) Hz{tail}, "
-                f"got {_num(p(pre + '_width_hz'))})")
+        return refusal(code, name, param_reason(self._params, code, name, value, staged, read))
 
     # ---- the Link protocol: drive ------------------------------------------------------------------
 
@@ -607,7 +345,7 @@ class CanLink:
     def read_params(self) -> dict[str, float]:
         return {name: float(self._sdo_read(0x2000 + d["id"], 0)) for name, d in self._params.items()}
 
-    def write_params(self, values: Sequence[tuple[str, float]]) -> dict[str, Any] | None:
+    def write_params(self, values: Sequence[tuple[str, float]]) -> Refusal | None:
         values = [(str(k), float(v)) for k, v in values]
         if not values:
             return {"code": FR_E_ARG, "param": "params", "reason": "params: an empty parameter set"}
@@ -637,17 +375,17 @@ class CanLink:
             return self._param_refusal(code, name, val, abort, values)
         return None
 
-    def store_params(self) -> dict[str, Any] | None:
+    def store_params(self) -> Refusal | None:
         """CiA 301 0x1010 sub 1 = "save": the drive writes the parameters it runs with to its
         parameter file; NMT reset node and its next start boot with them. None, or the refusal."""
         return self._storage(0x1010, b"save", "store")
 
-    def restore_defaults(self) -> dict[str, Any] | None:
+    def restore_defaults(self) -> Refusal | None:
         """CiA 301 0x1011 sub 1 = "load": the firmware defaults into the drive's parameter file;
         they apply after NMT reset node or the drive's next start. None, or the refusal."""
         return self._storage(0x1011, b"load", "restore")
 
-    def _storage(self, index: int, signature: bytes, what: str) -> dict[str, Any] | None:
+    def _storage(self, index: int, signature: bytes, what: str) -> Refusal | None:
         abort = self._sdo_download_raw(index, 1, signature, what)
         if abort == 0:
             return None
@@ -718,7 +456,7 @@ class CanLink:
         self._alive("controlword")
         self.node.controlword = cw
 
-    def enable(self) -> dict[str, Any] | None:
+    def enable(self) -> Refusal | None:
         sw = self._statusword()
         if sw & 0x4F == 0x08:
             return {"code": FR_E_STATE, "param": "enable", "reason": "enable: not allowed in this axis state"}
@@ -731,11 +469,11 @@ class CanLink:
                               f"statusword 0x{self._statusword():04X})"}
         return None
 
-    def disable(self) -> dict[str, Any] | None:
+    def disable(self) -> Refusal | None:
         self._controlword_pdo(0x0000)  # disable voltage: no state refuses it
         return None
 
-    def clear_faults(self) -> dict[str, Any] | None:
+    def clear_faults(self) -> Refusal | None:
         self._controlword_pdo(0x0000)
         self._controlword_pdo(0x0080)  # rising edge of bit 7 (transition 15)
         with self._lock:
@@ -743,7 +481,7 @@ class CanLink:
         return None
 
     def arm_trace(self, signals: Sequence[str], decimation: int, pre_trigger: int,
-                  length: int) -> dict[str, Any] | None:
+                  length: int) -> Refusal | None:
         if not 1 <= len(signals) <= 8:
             return {"code": FR_E_RANGE, "param": "channels",
                     "reason": f"channels: 1 to 8 signals, got {len(signals)}"}
@@ -769,12 +507,12 @@ class CanLink:
 
     def start_move(self, kind: str, amplitude_m: float, duration_s: float, frequency_hz: float = 0.0,
                    v_max_m_s: float = 0.0, a_max_m_s2: float = 0.0,
-                   j_max_m_s3: float = 0.0) -> dict[str, Any] | None:
-        if kind not in _MOVE_KINDS:
+                   j_max_m_s3: float = 0.0) -> Refusal | None:
+        if kind not in MOVE_KINDS:
             return {"code": FR_E_ARG, "param": "move.kind", "reason": "move.kind: malformed argument"}
         hint = (" (duration_s > 0 and at least one tick, |amplitude_m| <= 10, 0 < frequency_hz <= 1e4, "
                 "0 < v_max_m_s <= 1e3, 0 < a_max_m_s2 <= 1e6, S-curve 0 < j_max_m_s3 <= 1e10)")
-        fields = [(1, _MOVE_KINDS[kind], "kind"), (2, float(amplitude_m), "amplitude_m"),
+        fields = [(1, MOVE_KINDS[kind], "kind"), (2, float(amplitude_m), "amplitude_m"),
                   (3, float(frequency_hz), "frequency_hz"), (4, float(v_max_m_s), "v_max_m_s"),
                   (5, float(a_max_m_s2), "a_max_m_s2"), (6, float(duration_s), "duration_s"),
                   (7, float(j_max_m_s3), "j_max_m_s3")]
@@ -783,11 +521,11 @@ class CanLink:
             if abort:  # the firmware's move check decides the code, as on every link
                 self.last_abort = abort
                 code = FR_E_NAN if isinstance(v, float) and not math.isfinite(v) else FR_E_RANGE
-                return {"code": code, "param": "move", "reason": f"move: {_STRERROR[code]}{hint}"}
+                return {"code": code, "param": "move", "reason": f"move: {STRERROR[code]}{hint}"}
         abort = self._controlword(0x001F, "start_move")  # enable operation + bit 4: start
         if abort:
             code = int(self._sdo_read(0x2101, 1))
-            reason = f"move: {_STRERROR.get(code, 'refused')}"
+            reason = f"move: {STRERROR.get(code, 'refused')}"
             if code in (FR_E_RANGE, FR_E_NAN):
                 reason += hint
             if code == FR_E_STATE:
@@ -833,7 +571,7 @@ class CanLink:
             raise ValueError(f"seed must be in [0, 2^32 - 1] over the CAN link (got {seed})")
         r = self._reply(self._sim("reset", seed), "reset_plant", self.timeout_s)
         if r["status"] != 0:
-            raise LinkError(f"can: feedrig-plant refused reset_plant: {_SIM_STATUS_TEXT.get(r['status'])}")
+            raise LinkError(f"can: feedrig-plant refused reset_plant: {SIM_STATUS_TEXT.get(r['status'])}")
 
     def run_ticks(self, n: int, stop_on_fault: bool = True) -> int:
         n = int(n)
@@ -847,7 +585,7 @@ class CanLink:
         st = int(r["status"])
         if st in (0, 4, 5):
             return int(r["ticks"])
-        raise LinkError(f"can: the plant's run ended at tick {r['ticks']} of {n}: {_SIM_STATUS_TEXT.get(st, st)}"
+        raise LinkError(f"can: the plant's run ended at tick {r['ticks']} of {n}: {SIM_STATUS_TEXT.get(st, st)}"
                         f"{self._drive_hint()}")
 
     def inject(self, kind: str, tick: int = 0) -> None:
@@ -858,7 +596,7 @@ class CanLink:
             raise ValueError(f"kind must be one of {', '.join(INJECT)} (got {kind!r})")
         r = self._reply(self._sim("inject", int(tick), 0, INJECT[kind]), "inject", self.timeout_s)
         if r["status"] != 0:
-            raise LinkError(f"can: feedrig-plant refused inject({kind}): {_SIM_STATUS_TEXT.get(r['status'])}")
+            raise LinkError(f"can: feedrig-plant refused inject({kind}): {SIM_STATUS_TEXT.get(r['status'])}")
 
     def plant_status(self) -> dict[str, Any]:
         while not self._sim_status.empty():
@@ -881,8 +619,7 @@ class CanLink:
 
     # ---- the Link protocol: status and trace ---------------------------------------------------------
 
-    STATUS_KEYS = ("state", "faults", "first_fault", "limit_events", "limit_ticks", "tick", "ticks_run",
-                   "moves_done", "missing_samples", "params_applied", "params_refused", "trace_state")
+    STATUS_KEYS = STATUS_KEYS
 
     def status(self) -> dict[str, Any]:
         """The drive status with the keys every link returns (can_status has the CAN details)."""
@@ -899,18 +636,18 @@ class CanLink:
                     "tick_timeouts", "heartbeat_timeouts", "bus_off", "error_passive", "sdo_aborts", "emcy_sent",
                     "tx_overflow", "epoch", "in_run", "cause"]
         link = {name: int(self._sdo_read(0x2401, i + 1)) for i, name in enumerate(lc_names)}
-        link["cause"] = _CAUSES.get(link["cause"], link["cause"])
+        link["cause"] = CAUSES.get(link["cause"], link["cause"])
         sw = int(self._sdo_read(0x6041, 0))
         with self._lock:
             emcy = list(self.emcy)
         out: dict[str, Any] = {
-            "state": _STATES[st[1]] if st[1] < 4 else "unknown",
-            "faults": [_fault_name(i) for i in range(32) if faults & (1 << i)],
-            "first_fault": next((_fault_name(i) for i in range(32) if first == 1 << i), None),
-            "limit_events": [n for i, n in enumerate(_LIMIT_NAMES) if st[4] & (1 << i)],
+            "state": STATES[st[1]] if st[1] < 4 else "unknown",
+            "faults": [fault_name(i) for i in range(32) if faults & (1 << i)],
+            "first_fault": next((fault_name(i) for i in range(32) if first == 1 << i), None),
+            "limit_events": [n for i, n in enumerate(LIMIT_NAMES) if st[4] & (1 << i)],
             "limit_ticks": st[5], "tick": st[6], "ticks_run": st[7], "moves_done": st[8],
             "missing_samples": st[9], "params_applied": st[10], "params_refused": st[11],
-            "trace_state": _TRACE_STATES[st[12]] if st[12] < 4 else "unknown",
+            "trace_state": TRACE_STATES[st[12]] if st[12] < 4 else "unknown",
             "nmt": {0: "INITIALISING", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}.get(st[13], "?"),
             "cia402": self._state_name(sw), "statusword": sw, "error_code": int(self._sdo_read(0x603F, 0)),
             "link": link, "emcy": emcy,
@@ -931,12 +668,12 @@ class CanLink:
     def trace_info(self) -> dict[str, Any]:
         v = {k: int(self._sdo_read(0x2301, k)) for k in range(1, 16)}
         names = {i: n for n, i in self._signals.items()}
-        return {"state": _TRACE_STATES[v[1]] if v[1] < 4 else "unknown",
+        return {"state": TRACE_STATES[v[1]] if v[1] < 4 else "unknown",
                 "channels": [names.get(v[8 + c], "?") for c in range(v[2])], "n_samples": v[3],
                 "first_tick": v[4], "trigger_tick": v[5], "pre_trigger": v[6], "decimation": v[7],
                 "tick_s": float(self._sdo_read(0x201A, 0))}
 
-    def read_trace(self, channel: int, first: int, count: int) -> tuple[Any, int | None] | dict[str, Any]:
+    def read_trace(self, channel: int, first: int, count: int) -> TraceChunk | Refusal:
         """One window by SDO block upload of 0x2302 sub 4: (samples, CRC-32), or a refusal dict.
 
         A refusal with ``"transient": True`` is a transfer that failed, not a request the drive
@@ -953,7 +690,7 @@ class CanLink:
             abort = self._sdo_write(0x2302, sub, v, "read_trace")
             if abort:
                 self.last_abort = abort
-                if _transient_abort(abort):
+                if transient_abort(abort):
                     return self._trace_transient(why, abort_text(abort))
                 return {"code": FR_E_RANGE, "param": "trace", "reason": f"{why}: {abort_text(abort)}"}
         self._alive("read_trace")
@@ -970,22 +707,23 @@ class CanLink:
         except canopen.SdoAbortedError as e:
             code = int(e.code)
             self.last_abort = code
-            if _transient_abort(code):
+            if transient_abort(code):
                 return self._trace_transient(why, abort_text(code))
-            fr = _RANGE_ABORTS.get(code)
+            fr = RANGE_ABORTS.get(code)
             if fr is None:
                 return {"code": FR_E_RANGE, "param": "trace", "reason": f"{why}: {abort_text(code)}"}
             return {"code": fr, "param": "trace",
-                    "reason": f"{why}: {_STRERROR[fr]} (the capture must hold the window); {abort_text(code)}"}
+                    "reason": f"{why}: {STRERROR[fr]} (the capture must hold the window); {abort_text(code)}"}
         except canopen.SdoCommunicationError as e:
             self._alive("read_trace")
             return self._trace_transient(why, f"block upload: {e}")
         if len(data) != 8 * count + 4:
-            return (np.frombuffer(data[: (len(data) // 8) * 8], dtype="<f8").astype(np.float64), None)
+            return TraceChunk(np.frombuffer(data[: (len(data) // 8) * 8], dtype="<f8").astype(np.float64), None)
         samples = np.frombuffer(data[:-4], dtype="<f8").astype(np.float64)
-        return samples, int.from_bytes(data[-4:], "little")
+        return TraceChunk(samples, int.from_bytes(data[-4:], "little"))
 
-    def _trace_transient(self, why: str, what: str) -> dict[str, Any]:
+    def _trace_transient(self, why: str, what: str) -> Refusal:
+        log.info("can: %s: transfer failed (%s); resynchronising the SDO channel", why, what)
         self._sdo_resync("read_trace")
         return {"code": FR_E_STATE, "param": "trace", "transient": True, "reason": f"{why}: transfer failed: {what}"}
 
@@ -1016,9 +754,11 @@ class CanLink:
             self._probe += 1
             try:
                 sdo.upload(index, sub)
+                log.debug("can: SDO channel back in step after %d probe(s) (%s)", self._probe, doing)
                 return
-            except (canopen.SdoAbortedError, canopen.SdoCommunicationError):
-                pass  # a stale frame taken for the answer, or no answer yet
+            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as e:
+                # a stale frame taken for the answer, or no answer yet
+                log.debug("can: SDO resync probe 0x%04X:%d failed (%s): %s", index, sub, doing, e)
             self._alive(doing)
             if time.monotonic() > deadline:
                 raise LinkError(f"can: drive node {self.node_id} did not answer within {self.timeout_s:g} s "

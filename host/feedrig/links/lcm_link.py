@@ -1,6 +1,6 @@
 """The LCM link: firmware and plant as two processes, reached over LCM.
 
-:class:`LcmLink` implements :class:`feedrig.rig.Link` with the Python ``lcm``
+:class:`LcmLink` implements :class:`feedrig.links.base.Link` with the Python ``lcm``
 package. By default it starts its own ``feedrig-fw`` + ``feedrig-plant`` pair on
 a unique channel prefix and stops it on :meth:`LcmLink.close`; with
 ``attach=True`` it talks to a pair already running (``feedrig rig up``), found
@@ -22,6 +22,7 @@ SIM_REPLY, RIG_INFO (simulator control). See docs/lcm.md.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import os
 import secrets
 import shutil
@@ -37,10 +38,13 @@ import numpy as np
 
 from feedrig.links import procs
 from feedrig.links.procs import DEFAULT_PREFIX, DEFAULT_URL, ProcessPair, RealtimeOptions
-from feedrig.rig import LinkError
+from feedrig.errors import LinkError
+from feedrig.links.base import STATUS_KEYS, Refusal, TraceChunk, refusal
+
+log = logging.getLogger(__name__)
 
 __all__ = [
-    "LcmLink", "DEFAULT_URL", "DEFAULT_PREFIX", "load_types", "multicast_problem",
+    "LcmLink", "DEFAULT_URL", "DEFAULT_PREFIX", "load_types", "TYPES_PACKAGE", "move_kinds", "CODE_STOPPED", "multicast_problem",
     "ensure_loopback_route", "MULTICAST_GROUP", "NO_MULTICAST_HINT",
 ]
 
@@ -49,27 +53,19 @@ MULTICAST_GROUP = "239.255.76.67"
 NO_MULTICAST_HINT = ("run as root: ip link set lo multicast on && "
                      f"ip route add {MULTICAST_GROUP}/32 dev lo")
 
-_MOVE_KINDS = {"step": 1, "sine": 2, "trapezoid": 3, "excite": 4, "scurve": 5}
-_TYPES_PACKAGE = "feedrig_lcmtypes"
+#: the name the Python binding of lcm_types/*.lcm is loaded under
+TYPES_PACKAGE = "feedrig_lcmtypes"
 
-# LCM command constants (lcmt_drive_command / lcmt_sim_control / lcmt_sim_reply)
-_ENABLE, _DISABLE, _CLEAR_FAULTS, _STATUS, _TRACE_INFO, _READ_PARAMS = 1, 2, 3, 4, 5, 6
-_STORE_PARAMS, _RESTORE_DEFAULTS = 7, 8
-_RESET, _RUN, _STOP, _SIM_STATUS, _RIG_INFO, _INJECT = 1, 2, 3, 4, 5, 6
-_PROGRESS, _DONE, _REFUSED = 1, 2, 3
-_CODE_STOPPED = -102
-
-#: the status keys every link returns (as the linked link's binding)
-STATUS_KEYS = ("state", "faults", "first_fault", "limit_events", "limit_ticks", "tick", "ticks_run",
-               "moves_done", "missing_samples", "params_applied", "params_refused", "trace_state")
-
+#: lcmt_sim_reply.code of a run ended by STOP (transport/lcm/lcm_port.hpp kCodeStopped; the
+#: .lcm file documents it; tests/host/test_protocol_constants.py holds the two together)
+CODE_STOPPED = -102
 
 # ---- generated types -------------------------------------------------------------------
 
 
 def load_types() -> ModuleType:
     """The lcm-gen Python package of lcm_types/*.lcm from the build tree."""
-    mod = sys.modules.get(_TYPES_PACKAGE)
+    mod = sys.modules.get(TYPES_PACKAGE)
     if mod is not None:
         return mod
     pkg = procs.build_dir() / "lcm_types" / "python" / "feedrig"
@@ -77,16 +73,22 @@ def load_types() -> ModuleType:
     if not init.is_file():
         raise LinkError(f"lcm: the generated LCM message types are missing (expected {init}); "
                         "run `make setup` (the build runs lcm-gen)")
-    spec = importlib.util.spec_from_file_location(_TYPES_PACKAGE, init, submodule_search_locations=[str(pkg)])
+    spec = importlib.util.spec_from_file_location(TYPES_PACKAGE, init, submodule_search_locations=[str(pkg)])
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[_TYPES_PACKAGE] = mod
+    sys.modules[TYPES_PACKAGE] = mod
     try:
         spec.loader.exec_module(mod)
     except Exception:
-        del sys.modules[_TYPES_PACKAGE]
+        del sys.modules[TYPES_PACKAGE]
         raise
     return mod
+
+
+def move_kinds(types: ModuleType) -> dict[str, int]:
+    """Move kind name -> lcmt_test_move's constant (STEP, SINE, ...)."""
+    tm = types.lcmt_test_move
+    return {k: int(getattr(tm, k.upper())) for k in ("step", "sine", "trapezoid", "excite", "scurve")}
 
 
 def _lcm_module() -> ModuleType:
@@ -158,15 +160,15 @@ def _as_dict(msg: Any) -> dict[str, Any]:
     return d
 
 
-def _refusal(ok: bool, code: int, param: str, reason: str) -> dict[str, Any] | None:
-    return None if ok else {"code": int(code), "param": str(param), "reason": str(reason)}
+def _refusal(ok: bool, code: int, param: str, reason: str) -> Refusal | None:
+    return None if ok else refusal(code, param, reason)
 
 
 # ---- the link ----------------------------------------------------------------------------
 
 
 class LcmLink:
-    """The :class:`feedrig.rig.Link` over LCM.
+    """The :class:`feedrig.links.base.Link` over LCM.
 
     Options (``open_rig(..., link="lcm", **options)``):
 
@@ -220,6 +222,9 @@ class LcmLink:
         self.rig_path = Path(rig_path)
         self.timeout_s = float(timeout_s)
         self._t = load_types()
+        # the protocol's constants as the .lcm files define them (the generated bindings')
+        self._dc, self._sc, self._sr = self._t.lcmt_drive_command, self._t.lcmt_sim_control, self._t.lcmt_sim_reply
+        self._move_kinds = move_kinds(self._t)
         self._pair: ProcessPair | None = None
         self._closed = False
         self._plant_tick_timeout_s = (plant_tick_timeout_ms if plant_tick_timeout_ms is not None else 2000.0) / 1e3
@@ -412,6 +417,7 @@ class LcmLink:
                 return self._await(reply, rid, what, who, timeout_s)
             except LinkError as e:
                 self.check_processes(what, who)
+                log.info("lcm: %s: no answer from %s on prefix %r (%s)", what, who, self.prefix, e)
                 last = e
         assert last is not None
         raise last
@@ -431,7 +437,7 @@ class LcmLink:
                     self._drive_status(timeout_s=t)
                     need.discard("feedrig-fw")
                 if "feedrig-plant" in need:
-                    self._sim(_SIM_STATUS, timeout_s=t)
+                    self._sim(self._sc.STATUS, timeout_s=t)
                     need.discard("feedrig-plant")
             except LinkError:
                 if self._pair is not None:
@@ -445,7 +451,7 @@ class LcmLink:
         m.command = command
         return self._request("DRIVE_COMMAND", m, reply, what, "feedrig-fw", retries=retries, timeout_s=timeout_s)
 
-    def _ack(self, command: int, what: str) -> dict[str, Any] | None:
+    def _ack(self, command: int, what: str) -> Refusal | None:
         a = self._command(command, "DRIVE_ACK", what)
         return _refusal(a.ok, a.code, a.param, a.reason)
 
@@ -456,21 +462,21 @@ class LcmLink:
 
     def _rig_info(self) -> dict[str, Any]:
         m = self._t.lcmt_sim_control()
-        m.op = _RIG_INFO
+        m.op = self._sc.RIG_INFO
         r = self._request("SIM_CONTROL", m, "RIG_INFO", "rig_info", "feedrig-plant", retries=1)
         return {"name": r.name, "description": r.description, "version": int(r.version), "path": r.path,
                 "tick_hz": float(r.tick_hz), "payload_kg": float(r.payload_kg), "mechanics": r.mechanics,
                 "drive": [(k, float(v)) for k, v in zip(r.drive_name, r.drive_value)]}
 
     def read_params(self) -> dict[str, float]:
-        r = self._command(_READ_PARAMS, "PARAM_VALUES", "read_params", retries=1)
+        r = self._command(self._dc.READ_PARAMS, "PARAM_VALUES", "read_params", retries=1)
         return {k: float(v) for k, v in zip(r.name, r.value)}
 
     def param_units(self) -> dict[str, str]:
-        r = self._command(_READ_PARAMS, "PARAM_VALUES", "read_params", retries=1)
+        r = self._command(self._dc.READ_PARAMS, "PARAM_VALUES", "read_params", retries=1)
         return dict(zip(r.name, r.unit))
 
-    def write_params(self, values: Sequence[tuple[str, float]]) -> dict[str, Any] | None:
+    def write_params(self, values: Sequence[tuple[str, float]]) -> Refusal | None:
         m = self._t.lcmt_param_write()
         m.name = [str(k) for k, _ in values]
         m.value = [float(v) for _, v in values]
@@ -478,32 +484,31 @@ class LcmLink:
         a = self._request("PARAM_WRITE", m, "PARAM_ACK", "write_params", "feedrig-fw")
         return _refusal(a.applied, a.code, a.param, a.reason)
 
-    def store_params(self) -> dict[str, Any] | None:
+    def store_params(self) -> Refusal | None:
         """STORE_PARAMS: the drive writes the parameters it runs with to its parameter file
         (what it starts with next time). None, or the refusal."""
-        return self._ack(_STORE_PARAMS, "store_params")
+        return self._ack(self._dc.STORE_PARAMS, "store_params")
 
-    def restore_defaults(self) -> dict[str, Any] | None:
+    def restore_defaults(self) -> Refusal | None:
         """RESTORE_DEFAULTS: the firmware defaults into the drive's parameter file, for its next
         start (as CiA 301 0x1011 applies them after a reset). None, or the refusal."""
-        return self._ack(_RESTORE_DEFAULTS, "restore_defaults")
+        return self._ack(self._dc.RESTORE_DEFAULTS, "restore_defaults")
 
-    def enable(self) -> dict[str, Any] | None:
-        return self._ack(_ENABLE, "enable")
+    def enable(self) -> Refusal | None:
+        return self._ack(self._dc.ENABLE, "enable")
 
-    def disable(self) -> dict[str, Any] | None:
-        return self._ack(_DISABLE, "disable")
+    def disable(self) -> Refusal | None:
+        return self._ack(self._dc.DISABLE, "disable")
 
-    def clear_faults(self) -> dict[str, Any] | None:
-        return self._ack(_CLEAR_FAULTS, "clear_faults")
+    def clear_faults(self) -> Refusal | None:
+        return self._ack(self._dc.CLEAR_FAULTS, "clear_faults")
 
     def arm_trace(self, signals: Sequence[str], decimation: int, pre_trigger: int,
-                  length: int) -> dict[str, Any] | None:
+                  length: int) -> Refusal | None:
         vals = {"decimation": decimation, "pre_trigger": pre_trigger, "length": length}
         for k, v in vals.items():
             if not (0 <= int(v) < 2**31):
-                return {"code": -2, "param": "trace",
-                        "reason": f"trace: {k} must be in [0, 2^31) (got {v})"}
+                return refusal(-2, "trace", f"trace: {k} must be in [0, 2^31) (got {v})")
         m = self._t.lcmt_trace_arm()
         m.signal = [str(s) for s in signals]
         m.num_signals = len(m.signal)
@@ -513,20 +518,20 @@ class LcmLink:
 
     def start_move(self, kind: str, amplitude_m: float, duration_s: float, frequency_hz: float = 0.0,
                    v_max_m_s: float = 0.0, a_max_m_s2: float = 0.0,
-                   j_max_m_s3: float = 0.0) -> dict[str, Any] | None:
+                   j_max_m_s3: float = 0.0) -> Refusal | None:
         m = self._t.lcmt_test_move()
-        m.kind = _MOVE_KINDS.get(kind, 0)  # 0: the drive refuses it as move.kind
+        m.kind = self._move_kinds.get(kind, 0)  # 0: the drive refuses it as move.kind
         m.amplitude_m, m.duration_s, m.frequency_hz = float(amplitude_m), float(duration_s), float(frequency_hz)
         m.v_max_m_s, m.a_max_m_s2, m.j_max_m_s3 = float(v_max_m_s), float(a_max_m_s2), float(j_max_m_s3)
         a = self._request("TEST_MOVE", m, "DRIVE_ACK", "start_move", "feedrig-fw")
         return _refusal(a.ok, a.code, a.param, a.reason)
 
     def _drive_status(self, timeout_s: float | None = None) -> Any:
-        return self._command(_STATUS, "DRIVE_STATUS", "status", retries=0, timeout_s=timeout_s)
+        return self._command(self._dc.STATUS, "DRIVE_STATUS", "status", retries=0, timeout_s=timeout_s)
 
     def status(self) -> dict[str, Any]:
         """The drive status, in the same shape as every link's."""
-        s = self._command(_STATUS, "DRIVE_STATUS", "status", retries=1)
+        s = self._command(self._dc.STATUS, "DRIVE_STATUS", "status", retries=1)
         return {"state": s.state_name, "faults": list(s.fault_names), "first_fault": s.first_fault or None,
                 "limit_events": list(s.limit_names), "limit_ticks": int(s.limit_ticks), "tick": int(s.tick),
                 "ticks_run": int(s.ticks_run), "moves_done": int(s.moves_done),
@@ -536,42 +541,42 @@ class LcmLink:
     def port_status(self) -> dict[str, Any]:
         """Everything both processes report: {"drive": {...}, "plant": {...}} with the LCM
         port counters, deadline misses and jitter / round-trip percentiles [us]."""
-        d = _as_dict(self._command(_STATUS, "DRIVE_STATUS", "status", retries=1))
-        p = _as_dict(self._sim(_SIM_STATUS, retries=1))
+        d = _as_dict(self._command(self._dc.STATUS, "DRIVE_STATUS", "status", retries=1))
+        p = _as_dict(self._sim(self._sc.STATUS, retries=1))
         for x in (d, p):
             x.pop("request_id", None)
         return {"drive": d, "plant": p}
 
     def plant_status(self) -> dict[str, Any]:
         """The plant's counters and percentiles alone (works while the firmware is gone)."""
-        p = _as_dict(self._sim(_SIM_STATUS, retries=1))
+        p = _as_dict(self._sim(self._sc.STATUS, retries=1))
         p.pop("request_id", None)
         return p
 
     def drive_port_status(self) -> dict[str, Any]:
         """The drive's status with its LCM port counters alone (works while the plant is gone)."""
-        d = _as_dict(self._command(_STATUS, "DRIVE_STATUS", "status", retries=1))
+        d = _as_dict(self._command(self._dc.STATUS, "DRIVE_STATUS", "status", retries=1))
         d.pop("request_id", None)
         return d
 
     def trace_info(self) -> dict[str, Any]:
-        r = self._command(_TRACE_INFO, "TRACE_INFO", "trace_info", retries=1)
+        r = self._command(self._dc.TRACE_INFO, "TRACE_INFO", "trace_info", retries=1)
         return {"state": r.state, "channels": list(r.channel), "n_samples": int(r.n_samples),
                 "first_tick": int(r.first_tick), "trigger_tick": int(r.trigger_tick),
                 "pre_trigger": int(r.pre_trigger), "decimation": int(r.decimation), "tick_s": float(r.tick_s)}
 
-    def read_trace(self, channel: int, first: int, count: int) -> tuple[np.ndarray, int] | dict[str, Any]:
+    def read_trace(self, channel: int, first: int, count: int) -> TraceChunk | Refusal:
         """One chunk and its CRC-32 as sent (the Rig checks it), or a refusal."""
         for k, v in (("channel", channel), ("first", first), ("count", count)):
             if not (0 <= int(v) < 2**31):
-                return {"code": -2, "param": "trace", "reason": f"trace: {k} must be in [0, 2^31) (got {v})"}
+                return refusal(-2, "trace", f"trace: {k} must be in [0, 2^31) (got {v})")
         m = self._t.lcmt_trace_request()
         m.channel, m.first, m.count = int(channel), int(first), int(count)
         c = self._request("TRACE_REQUEST", m, "TRACE_CHUNK", f"read_trace({channel}, {first}, {count})",
                           "feedrig-fw", retries=2)
         if c.code != 0:
-            return {"code": int(c.code), "param": "trace", "reason": c.reason}
-        return np.asarray(c.samples, dtype=np.float64), int(c.crc32)
+            return refusal(c.code, "trace", c.reason)
+        return TraceChunk(np.asarray(c.samples, dtype=np.float64), int(c.crc32))
 
     # ---- simulator control ------------------------------------------------------------------
 
@@ -586,10 +591,10 @@ class LcmLink:
         m.inject_delay_tick = -1
         if fill is not None:
             fill(m)
-        names = {_RESET: "reset_plant", _STOP: "stop", _SIM_STATUS: "status", _INJECT: "inject"}
+        names = {self._sc.RESET: "reset_plant", self._sc.STOP: "stop", self._sc.STATUS: "status", self._sc.INJECT: "inject"}
         r = self._request("SIM_CONTROL", m, "SIM_REPLY", names.get(op, f"op {op}"), "feedrig-plant",
                           retries=retries, timeout_s=timeout_s)
-        if r.kind == _REFUSED:
+        if r.kind == self._sr.REFUSED:
             raise LinkError(f"lcm: feedrig-plant refused {names.get(op, op)}: {r.reason}")
         return r
 
@@ -601,7 +606,7 @@ class LcmLink:
         def fill(m: Any) -> None:
             m.seed = seed
 
-        self._sim(_RESET, fill=fill)
+        self._sim(self._sc.RESET, fill=fill)
 
     def run_ticks(self, n: int, stop_on_fault: bool = True) -> int:
         """Advance n lockstep ticks; the number run (fewer when stopped on a fault).
@@ -610,7 +615,7 @@ class LcmLink:
         if not 0 <= n <= 4_000_000_000:
             raise ValueError(f"n must be in [0, 4e9] ticks (got {n})")
         m = self._t.lcmt_sim_control()
-        m.op, m.n_ticks, m.stop_on_fault = _RUN, n, bool(stop_on_fault)
+        m.op, m.n_ticks, m.stop_on_fault = self._sc.RUN, n, bool(stop_on_fault)
         m.inject_drop_sensors_from = m.inject_drop_actuation_tick = -1
         m.inject_duplicate_sensors_tick = m.inject_stale_sensors_tick = -1
         rid = self._id()
@@ -624,7 +629,7 @@ class LcmLink:
             return self._await_run(rid, what, silence)
         except KeyboardInterrupt:  # do not leave the plant running on
             try:
-                self._sim(_STOP, timeout_s=0.5)
+                self._sim(self._sc.STOP, timeout_s=0.5)
             except LinkError:
                 pass
             raise
@@ -636,11 +641,11 @@ class LcmLink:
             r = self._take(chan, rid)
             if r is not None:
                 heard = time.monotonic()
-                if r.kind == _PROGRESS:
+                if r.kind == self._sr.PROGRESS:
                     continue
-                if r.kind == _REFUSED:
+                if r.kind == self._sr.REFUSED:
                     raise LinkError(f"lcm: feedrig-plant refused {what}: {r.reason}")
-                if r.ok or r.code == _CODE_STOPPED:
+                if r.ok or r.code == CODE_STOPPED:
                     return int(r.ticks_run)
                 raise LinkError(f"lcm: {r.reason}{self._drive_hint()}")
             self.check_processes(what)
@@ -660,7 +665,7 @@ class LcmLink:
 
     def stop_run(self) -> None:
         """Ask the plant to end a run in progress (its run_ticks returns the ticks run)."""
-        self._sim(_STOP)
+        self._sim(self._sc.STOP)
 
     def inject(self, *, drop_sensors_from: int = -1, drop_sensors_count: int = 0, drop_actuation_tick: int = -1,
                duplicate_sensors_tick: int = -1, stale_sensors_tick: int = -1, delay_tick: int = -1,
@@ -680,7 +685,7 @@ class LcmLink:
             m.inject_duplicate_sensors_tick = int(duplicate_sensors_tick)
             m.inject_stale_sensors_tick = int(stale_sensors_tick)
 
-        self._sim(_INJECT, fill=fill)
+        self._sim(self._sc.INJECT, fill=fill)
 
     # ---- lifetime ----------------------------------------------------------------------------
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import logging
 import os
 import re
 import secrets
@@ -33,13 +34,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Sequence
 
-from feedrig.rig import LinkError
+from feedrig.errors import LinkError
 
 __all__ = [
     "repo_root", "build_dir", "program", "run_dir", "state_path", "describe_exit",
-    "ProcessPair", "Child", "read_state", "write_state", "pid_alive", "derive_drive_params",
+    "ProcessPair", "BusPair", "Child", "PROGRAMS", "set_pdeathsig", "read_state", "write_state", "pid_alive", "derive_drive_params",
     "RealtimeOptions", "realtime_argv",
 ]
+
+log_ = logging.getLogger(__name__)
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 DEFAULT_PREFIX = "FEEDRIG_"
@@ -87,7 +90,8 @@ def foreign_firmware_argv(cmd: str) -> list[str]:
     return argv
 
 
-_PROGRAMS = {
+#: the programs of a pair, relative to the build tree
+PROGRAMS = {
     "feedrig-fw": Path("firmware/port/linux/feedrig-fw"),
     "feedrig-plant": Path("sim/port/feedrig-plant"),
 }
@@ -98,7 +102,7 @@ def derive_drive_params(rig_path: Path, out: Path) -> None:
     defaults, tick_s = 1 / tick_hz (the native module, the format's one writer; atomic).
     RigFileError for a rig file that does not load, LinkError when the file cannot be written."""
     from feedrig import _native
-    from feedrig.rig import RigFileError
+    from feedrig.errors import RigFileError
 
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -135,10 +139,13 @@ def build_dir() -> Path:
     return p if p.is_absolute() else repo_root() / p
 
 
-def program(name: str) -> Path:
-    """The path of feedrig-fw or feedrig-plant in the build tree (LinkError if not built)."""
-    p = build_dir() / _PROGRAMS[name]
+def program(name: str, link: str = "lcm") -> Path:
+    """The path of feedrig-fw or feedrig-plant in the build tree (LinkError if not built); the
+    same programs serve both buses (``--link can`` for CAN)."""
+    p = build_dir() / PROGRAMS[name]
     if not os.access(p, os.X_OK):
+        if link == "can":
+            raise LinkError(f"can: {name} --link can is not built (expected {p}); run `make setup`")
         raise LinkError(f"lcm: {name} is not built (expected {p}); run `make setup` "
                         "(or set FEEDRIG_BUILD_DIR to the build tree)")
     return p
@@ -196,7 +203,8 @@ def pid_alive(pid: int) -> bool:
         return True
 
 
-def _pdeathsig() -> None:  # runs in the child between fork and exec
+def set_pdeathsig() -> None:
+    """PR_SET_PDEATHSIG = SIGTERM: runs in the child between fork and exec."""
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
@@ -232,8 +240,119 @@ class Child:
         return "\n".join(lines[-n:])
 
 
+class BusPair:
+    """What starting, watching and stopping a firmware + plant pair takes on either bus; the
+    LCM pair (:class:`ProcessPair`) and the CAN pair (:class:`feedrig.links.can_pair.CanProcessPair`)
+    give their programs' names and command lines.
+
+    A subclass is a dataclass with ``rig_path``, ``log_dir``, ``drive_params`` and ``children``
+    and calls :meth:`init_drive_params` from its ``__post_init__``."""
+
+    #: the bus, the prefix of its errors ("lcm: ...", "can: ...")
+    link: str = "lcm"
+    #: each child's own session (``start(new_session=True)``, the supervisor's) keeps PR_SET_PDEATHSIG
+    DEATHSIG_IN_SESSION: bool = True
+    rig_path: Path
+    log_dir: Path | None
+    drive_params: Path | None
+    children: dict[str, Child]
+    drive_params_path: Path
+    owns_drive_params: bool
+
+    def init_drive_params(self) -> None:
+        self.drive_params_path, self.owns_drive_params = pair_drive_params(self.drive_params, self.log_dir)
+
+    def names(self) -> tuple[str, ...]:
+        return ("feedrig-fw", "feedrig-plant")
+
+    def argv(self, name: str) -> list[str]:
+        raise NotImplementedError
+
+    def env(self, name: str) -> dict[str, str] | None:
+        """The environment of a child (None: this process's)."""
+        return None
+
+    def label(self, name: str) -> str:
+        """How errors name a child."""
+        return name
+
+    def uses_drive_params(self) -> bool:
+        return True
+
+    def start(self, *, new_session: bool = False) -> None:
+        if self.uses_drive_params():
+            prepare_drive_params(self.rig_path, self.drive_params_path, self.owns_drive_params)
+        deathsig = set_pdeathsig if (self.DEATHSIG_IN_SESSION or not new_session) else None
+        for name in self.names():
+            try:
+                argv = self.argv(name)
+            except ValueError as e:
+                self.stop()
+                raise LinkError(f"{self.link}: {e}") from None
+            if self.log_dir is not None:
+                self.log_dir.mkdir(parents=True, exist_ok=True)
+                log_path: str | None = str(self.log_dir / f"{name}.log")
+                log: IO[bytes] = open(log_path, "w+b")  # noqa: SIM115 (kept open with the child)
+            else:
+                log_path = None
+                log = tempfile.TemporaryFile()
+            try:
+                proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                        preexec_fn=deathsig, start_new_session=new_session,
+                                        close_fds=True, env=self.env(name))
+            except OSError as e:
+                log.close()
+                self.stop()
+                raise LinkError(f"{self.link}: cannot start {name}: {e}") from None
+            self.children[name] = Child(name, argv, proc, log, log_path)
+            log_.info("%s: started %s (pid %d): %s", self.link, name, proc.pid, shlex.join(argv))
+
+    def poll(self) -> list[Child]:
+        """The children that have exited (reaped), in start order."""
+        return [c for c in self.children.values() if c.poll() is not None]
+
+    def check(self, doing: str, who: str | None = None) -> None:
+        """LinkError naming the process and its exit status if one (or `who`) has exited."""
+        dead = [c for c in self.poll() if who is None or c.name in who]
+        if dead:
+            parts = []
+            for c in dead:
+                tail = c.log_tail(4)
+                parts.append(f"{self.label(c.name)} (pid {c.pid}) {describe_exit(c.returncode)}"
+                             + (f"; its last output:\n{tail}" if tail else ""))
+            raise LinkError(f"{self.link}: {'; '.join(parts)} (while {doing})")
+
+    def stop(self, timeout_s: float = 3.0) -> dict[str, str]:
+        """SIGTERM both, wait, SIGKILL what is left, reap; returns name -> how it ended."""
+        for c in self.children.values():
+            if c.poll() is None:
+                try:
+                    c.proc.send_signal(signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout_s
+        for c in self.children.values():
+            try:
+                c.proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log_.info("%s: %s (pid %d) did not stop on SIGTERM within %g s: SIGKILL",
+                          self.link, c.name, c.pid, timeout_s)
+                c.proc.kill()
+                c.proc.wait(5.0)
+            c.returncode = c.proc.returncode
+        out = {c.name: describe_exit(c.returncode) for c in self.children.values()}
+        for c in self.children.values():
+            try:
+                c.log.close()
+            except OSError:
+                pass
+        if getattr(self, "owns_drive_params", False):
+            self.drive_params_path.unlink(missing_ok=True)
+        return out
+
+
 @dataclass
-class ProcessPair:
+class ProcessPair(BusPair):
     """feedrig-fw + feedrig-plant for one rig on one LCM URL and channel prefix."""
 
     rig_path: Path
@@ -259,9 +378,9 @@ class ProcessPair:
     children: dict[str, Child] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.drive_params_path, self._owns_params = pair_drive_params(self.drive_params, self.log_dir)
+        self.init_drive_params()
 
-    def names(self) -> tuple[str, str]:
+    def names(self) -> tuple[str, ...]:
         return (FOREIGN_FIRMWARE if self.firmware else "feedrig-fw", "feedrig-plant")
 
     def foreign_env(self) -> dict[str, str]:
@@ -288,73 +407,11 @@ class ProcessPair:
             a += ["--tick-timeout-ms", repr(float(t))]
         return a + realtime_argv(name, self.feedback_timeout_ms, self.rt)
 
-    def start(self, *, new_session: bool = False) -> None:
-        if not self.firmware:
-            prepare_drive_params(self.rig_path, self.drive_params_path, self._owns_params)
-        for name in self.names():
-            try:
-                argv = self.argv(name)
-            except ValueError as e:
-                self.stop()
-                raise LinkError(f"lcm: {e}") from None
-            if self.log_dir is not None:
-                self.log_dir.mkdir(parents=True, exist_ok=True)
-                log_path: str | None = str(self.log_dir / f"{name}.log")
-                log: IO[bytes] = open(log_path, "w+b")  # noqa: SIM115 (kept open with the child)
-            else:
-                log_path = None
-                log = tempfile.TemporaryFile()
-            try:
-                proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                        preexec_fn=_pdeathsig, start_new_session=new_session,
-                                        close_fds=True,
-                                        env=self.foreign_env() if name == FOREIGN_FIRMWARE else None)
-            except OSError as e:
-                log.close()
-                self.stop()
-                raise LinkError(f"lcm: cannot start {name}: {e}") from None
-            self.children[name] = Child(name, argv, proc, log, log_path)
+    def env(self, name: str) -> dict[str, str] | None:
+        return self.foreign_env() if name == FOREIGN_FIRMWARE else None
 
-    def poll(self) -> list[Child]:
-        """The children that have exited (reaped), in start order."""
-        return [c for c in self.children.values() if c.poll() is not None]
-
-    def check(self, doing: str, who: str | None = None) -> None:
-        """LinkError naming the process and its exit status if one (or `who`) has exited."""
-        dead = [c for c in self.poll() if who is None or c.name in who]
-        if dead:
-            parts = []
-            for c in dead:
-                tail = c.log_tail(4)
-                parts.append(f"{c.name} (pid {c.pid}) {describe_exit(c.returncode)}"
-                             + (f"; its last output:\n{tail}" if tail else ""))
-            raise LinkError(f"lcm: {'; '.join(parts)} (while {doing})")
-
-    def stop(self, timeout_s: float = 3.0) -> dict[str, str]:
-        """SIGTERM both, wait, SIGKILL what is left, reap; returns name -> how it ended."""
-        for c in self.children.values():
-            if c.poll() is None:
-                try:
-                    c.proc.send_signal(signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + timeout_s
-        for c in self.children.values():
-            try:
-                c.proc.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                c.proc.kill()
-                c.proc.wait(5.0)
-            c.returncode = c.proc.returncode
-        out = {c.name: describe_exit(c.returncode) for c in self.children.values()}
-        for c in self.children.values():
-            try:
-                c.log.close()
-            except OSError:
-                pass
-        if getattr(self, "_owns_params", False):
-            self.drive_params_path.unlink(missing_ok=True)
-        return out
+    def uses_drive_params(self) -> bool:
+        return not self.firmware
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@
         [--log-dir DIR] [--daemonize]
 
 It starts feedrig-fw and feedrig-plant (with --link can: as CANopen nodes 1 and 2
-on IF, see feedrig.links.can_link.CanProcessPair), keeps the state file (JSON: its pid, the
+on IF, see feedrig.links.can_pair.CanProcessPair), keeps the state file (JSON: its pid, the
 URL and prefix, each process's pid, log and status) up to date, reaps a process
 that exits at once and records its exit status there (the other keeps running, so
 that it can report the fault), and on SIGTERM (``feedrig rig down``) stops both
@@ -21,6 +21,7 @@ at once, so that it is nobody's child but init's.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from feedrig.links.procs import ProcessPair, RealtimeOptions, describe_exit, write_state
-from feedrig.rig import LinkError
+from feedrig.errors import LinkError
 
 
 def _now() -> str:
@@ -63,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sync-period-us", type=float, default=None)
     ap.add_argument("--daemonize", action="store_true")
     a = ap.parse_args(argv)
+    # a program of its own: the feedrig loggers' diagnostics (its pair's starts and stops) go to
+    # its stderr, which `feedrig rig up` keeps as supervisor.log
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s: %(message)s")
     if a.link == "lcm" and (a.prefix is None or a.url is None):
         ap.error("--link lcm needs --prefix and --url")
 
@@ -85,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
 
     pair: Any
     if a.link == "can":
-        from feedrig.links.can_link import CanProcessPair
+        from feedrig.links.can_pair import CanProcessPair
 
         cpus = [int(c) for c in a.cpus.split(",")] if a.cpus else [None, None]
         rt = RealtimeOptions(cpu_fw=cpus[0], cpu_plant=cpus[1], deadline_us=a.deadline_us, miss_policy=a.miss_policy,
