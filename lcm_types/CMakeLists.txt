@@ -1,8 +1,9 @@
-# LCM message types of the split rig (lcm_types/*.lcm, package feedrig) and the
+# LCM message types of the split rig (lcm_types/*.lcm, package feedrig_lcm: a name of its own, so
+# that the Python binding never collides with the host package feedrig) and the
 # bindings lcm-gen makes of them, all in the build tree (never committed):
-#   ${CMAKE_CURRENT_BINARY_DIR}/c/feedrig_lcmt_*.{c,h}      -> feedrig_lcmtypes_c
-#   ${CMAKE_CURRENT_BINARY_DIR}/cpp/feedrig/lcmt_*.hpp      -> feedrig_lcmtypes_cpp
-#   ${CMAKE_CURRENT_BINARY_DIR}/python/feedrig/lcmt_*.py    (host/feedrig/links/lcm_link.py
+#   ${CMAKE_CURRENT_BINARY_DIR}/c/feedrig_lcm_lcmt_*.{c,h}  -> feedrig_lcmtypes_c
+#   ${CMAKE_CURRENT_BINARY_DIR}/cpp/feedrig_lcm/lcmt_*.hpp  -> feedrig_lcmtypes_cpp
+#   ${CMAKE_CURRENT_BINARY_DIR}/python/feedrig_lcm/lcmt_*.py (host/feedrig/links/lcm_link.py
 #                                                            loads this package by path)
 # lcm, lcm-gen and lcmConfig.cmake come from the PyPI `lcm` wheel in .venv;
 # scripts/setup.sh passes -Dlcm_DIR=<site-packages>/lib/lcm/cmake.
@@ -22,11 +23,11 @@ set(_c_sources)
 set(_outputs)
 foreach(f ${FEEDRIG_LCM_FILES})
   get_filename_component(t ${f} NAME_WE)
-  list(APPEND _c_sources ${_gen}/c/feedrig_${t}.c)
-  list(APPEND _outputs ${_gen}/c/feedrig_${t}.c ${_gen}/c/feedrig_${t}.h
-                       ${_gen}/cpp/feedrig/${t}.hpp ${_gen}/python/feedrig/${t}.py)
+  list(APPEND _c_sources ${_gen}/c/feedrig_lcm_${t}.c)
+  list(APPEND _outputs ${_gen}/c/feedrig_lcm_${t}.c ${_gen}/c/feedrig_lcm_${t}.h
+                       ${_gen}/cpp/feedrig_lcm/${t}.hpp ${_gen}/python/feedrig_lcm/${t}.py)
 endforeach()
-list(APPEND _outputs ${_gen}/python/feedrig/__init__.py)
+list(APPEND _outputs ${_gen}/python/feedrig_lcm/__init__.py)
 
 add_custom_command(
   OUTPUT ${_outputs}

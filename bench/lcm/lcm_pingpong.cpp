@@ -13,11 +13,12 @@
 #include <string>
 #include <vector>
 
-#include "feedrig/lcmt_actuation.hpp"
-#include "feedrig/lcmt_sensors.hpp"
+#include "feedrig_lcm/lcmt_actuation.hpp"
+#include "feedrig_lcm/lcmt_sensors.hpp"
 #include "lcm_port.hpp"
 
 using namespace feedrig;
+using namespace feedrig_lcm;
 
 namespace {
 

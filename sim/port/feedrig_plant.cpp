@@ -31,17 +31,20 @@
 #include <string>
 #include <vector>
 
-#include "feedrig/lcmt_actuation.hpp"
-#include "feedrig/lcmt_rig_info.hpp"
-#include "feedrig/lcmt_sensors.hpp"
-#include "feedrig/lcmt_sim_control.hpp"
-#include "feedrig/lcmt_sim_reply.hpp"
+#include "feedrig_lcm/lcmt_actuation.hpp"
+#include "feedrig_lcm/lcmt_rig_info.hpp"
+#include "feedrig_lcm/lcmt_sensors.hpp"
+#include "feedrig_lcm/lcmt_sim_control.hpp"
+#include "feedrig_lcm/lcmt_sim_reply.hpp"
 #include "feedrig/sim/plant.hpp"
 #include "feedrig/sim/rig.hpp"
 #include "lcm_port.hpp"
 #include "link_select.hpp"
 
 namespace feedrig {
+
+// the LCM message types (lcm_types/*.lcm, package feedrig_lcm)
+using namespace ::feedrig_lcm;
 namespace {
 
 using lcmport::mono_ns;
@@ -259,7 +262,7 @@ class PlantNode {
 
   void on_actuation(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     if (in_.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_actuation");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_actuation");
       return;
     }
     ++actuation_received_;
@@ -295,7 +298,7 @@ class PlantNode {
   void on_control(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_sim_control m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_sim_control");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sim_control");
       return;
     }
     const bool busy = running_ || run_pending_;

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.unit
 
 SOURCES = (".c", ".h", ".cpp", ".hpp")
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
-LCM_TYPE = re.compile(r"^feedrig/lcmt_\w+\.hpp$")
+LCM_TYPE = re.compile(r"^feedrig_lcm/lcmt_\w+\.hpp$")
 
 #: the layer of a path (first match), and what each layer may include
 LAYERS = (
@@ -130,7 +130,7 @@ def test_the_check_catches_each_wrong_arrow(tmp_path: Path) -> None:
         "transport/can/co_link.h": '#include "feedrig/fr_axis.h"\n',  # transport -> firmware
         "firmware/include/feedrig/fr_axis.h": '#include "feedrig/fr_io.h"\n',  # allowed
         "firmware/port/linux/fw.cpp": '#include "feedrig/sim/rig.hpp"\n#include "co_link.h"\n'
-                                      '#include "feedrig/lcmt_sensors.hpp"\n',  # -> sim; then allowed
+                                      '#include "feedrig_lcm/lcmt_sensors.hpp"\n',  # -> sim; then allowed
         "sim/include/feedrig/sim/rig.hpp": '#include "feedrig/fr_io.h"\n',  # allowed
         "sim/port/plant.cpp": '#include "drive_service.hpp"\n#include "nowhere.hpp"\n',  # -> firmware port; unknown
         "firmware/port/common/drive_service.hpp": "",

@@ -253,8 +253,8 @@ def test_undecodable_messages_are_refused_and_counted(link: LcmLink) -> None:
     p = eventually(lambda: (st := link.plant_status())["decode_errors"] == 1 and st, 2.0, "plant decode error")
     assert p["requests_refused"] == 1
     reasons = [e["reason"] for e in link.events if e.get("reason")]
-    assert any("PARAM_WRITE do not decode as feedrig.lcmt_param_write" in r for r in reasons)
-    assert any("SIM_CONTROL do not decode as feedrig.lcmt_sim_control" in r for r in reasons)
+    assert any("PARAM_WRITE do not decode as feedrig_lcm.lcmt_param_write" in r for r in reasons)
+    assert any("SIM_CONTROL do not decode as feedrig_lcm.lcmt_sim_control" in r for r in reasons)
     # the run goes on: the same result as before
     s0 = link.status()
     start_step(link, 200)

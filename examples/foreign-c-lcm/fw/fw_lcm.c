@@ -15,8 +15,8 @@
 #include <sys/time.h>
 
 #include "cascade_f32.h"
-#include "feedrig_lcmt_actuation.h"
-#include "feedrig_lcmt_sensors.h"
+#include "feedrig_lcm_lcmt_actuation.h"
+#include "feedrig_lcm_lcmt_sensors.h"
 
 typedef struct {
     lcm_t *lcm;
@@ -40,7 +40,7 @@ static int64_t now_us(void)
     return (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
 }
 
-static void on_sensors(const lcm_recv_buf_t *rbuf, const char *channel, const feedrig_lcmt_sensors *s, void *user)
+static void on_sensors(const lcm_recv_buf_t *rbuf, const char *channel, const feedrig_lcm_lcmt_sensors *s, void *user)
 {
     (void)rbuf;
     (void)channel;
@@ -52,7 +52,7 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *channel, const fe
     }
     const double ref = s->tick >= d->step_tick ? d->step_m : 0.0;
     const float u = cascade_step(&d->ctrl, (float)ref, (float)s->encoder_pos_m, (float)s->current_a);
-    feedrig_lcmt_actuation a;
+    feedrig_lcm_lcmt_actuation a;
     memset(&a, 0, sizeof a);
     a.utime = now_us();
     a.epoch = s->epoch;
@@ -60,7 +60,7 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *channel, const fe
     a.tick = s->tick;
     a.enable = 1;
     a.voltage_cmd_v = (double)u;
-    feedrig_lcmt_actuation_publish(d->lcm, d->ch_actuation, &a);
+    feedrig_lcm_lcmt_actuation_publish(d->lcm, d->ch_actuation, &a);
     fprintf(d->trace, "%lld,%.17g,%.17g,%.17g,%.17g\n", (long long)s->tick, ref, s->encoder_pos_m, s->current_a,
             (double)u);
     if (s->ticks_left == 0) {
@@ -95,7 +95,7 @@ int main(int argc, char **argv)
     char ch_sensors[256];
     snprintf(ch_sensors, sizeof ch_sensors, "%sSENSORS", prefix);
     snprintf(d.ch_actuation, sizeof d.ch_actuation, "%sACTUATION", prefix);
-    feedrig_lcmt_sensors_subscribe(d.lcm, ch_sensors, on_sensors, &d);
+    feedrig_lcm_lcmt_sensors_subscribe(d.lcm, ch_sensors, on_sensors, &d);
     signal(SIGTERM, on_term);
     signal(SIGINT, on_term);
     while (!g_stop) {

@@ -43,26 +43,29 @@
 #include <vector>
 
 #include "drive_service.hpp"
-#include "feedrig/lcmt_actuation.hpp"
-#include "feedrig/lcmt_drive_ack.hpp"
-#include "feedrig/lcmt_drive_command.hpp"
-#include "feedrig/lcmt_drive_status.hpp"
-#include "feedrig/lcmt_param_ack.hpp"
-#include "feedrig/lcmt_param_values.hpp"
-#include "feedrig/lcmt_param_write.hpp"
-#include "feedrig/lcmt_sensors.hpp"
-#include "feedrig/lcmt_sim_control.hpp"
-#include "feedrig/lcmt_sim_reply.hpp"
-#include "feedrig/lcmt_test_move.hpp"
-#include "feedrig/lcmt_trace_arm.hpp"
-#include "feedrig/lcmt_trace_chunk.hpp"
-#include "feedrig/lcmt_trace_info.hpp"
-#include "feedrig/lcmt_trace_request.hpp"
+#include "feedrig_lcm/lcmt_actuation.hpp"
+#include "feedrig_lcm/lcmt_drive_ack.hpp"
+#include "feedrig_lcm/lcmt_drive_command.hpp"
+#include "feedrig_lcm/lcmt_drive_status.hpp"
+#include "feedrig_lcm/lcmt_param_ack.hpp"
+#include "feedrig_lcm/lcmt_param_values.hpp"
+#include "feedrig_lcm/lcmt_param_write.hpp"
+#include "feedrig_lcm/lcmt_sensors.hpp"
+#include "feedrig_lcm/lcmt_sim_control.hpp"
+#include "feedrig_lcm/lcmt_sim_reply.hpp"
+#include "feedrig_lcm/lcmt_test_move.hpp"
+#include "feedrig_lcm/lcmt_trace_arm.hpp"
+#include "feedrig_lcm/lcmt_trace_chunk.hpp"
+#include "feedrig_lcm/lcmt_trace_info.hpp"
+#include "feedrig_lcm/lcmt_trace_request.hpp"
 #include "lcm_port.hpp"
 #include "link_select.hpp"
 #include "param_store.hpp"
 
 namespace feedrig {
+
+// the LCM message types (lcm_types/*.lcm, package feedrig_lcm)
+using namespace ::feedrig_lcm;
 namespace {
 
 using lcmport::mono_ns;
@@ -144,7 +147,7 @@ class FirmwareNode {
   void on_sensors(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     const int64_t rx = mono_ns();
     if (sensors_.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_sensors");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sensors");
       return;
     }
     const lcmt_sensors& m = sensors_;
@@ -272,7 +275,7 @@ class FirmwareNode {
   void on_sim_reply(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_sim_reply m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_sim_reply");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sim_reply");
       return;
     }
     if (m.kind == lcmt_sim_reply::DONE && m.op == lcmt_sim_control::RUN && m.request_id == run_id_) {
@@ -294,7 +297,7 @@ class FirmwareNode {
   void on_param_write(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_param_write m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_param_write");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_param_write");
       return;
     }
     ++requests_handled_;
@@ -338,7 +341,7 @@ class FirmwareNode {
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_drive_command m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_drive_command");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_drive_command");
       return;
     }
     ++requests_handled_;
@@ -402,7 +405,7 @@ class FirmwareNode {
   void on_test_move(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_test_move m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_test_move");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_test_move");
       return;
     }
     ++requests_handled_;
@@ -429,7 +432,7 @@ class FirmwareNode {
   void on_trace_arm(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_trace_arm m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_trace_arm");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_trace_arm");
       return;
     }
     ++requests_handled_;
@@ -450,7 +453,7 @@ class FirmwareNode {
   void on_trace_request(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_trace_request m{};
     if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig.lcmt_trace_request");
+      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_trace_request");
       return;
     }
     ++requests_handled_;
