@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from feedrig.optim.space import Gains
+from feedrig.gains import Gains
 from feedrig.rig import StepTest, Trace, open_rig, resolve_rig
 from feedrig.rig_overrides import derived_rig, get_key, rig_document
 

@@ -23,10 +23,10 @@ _DISTRIBUTIONS = ("numpy", "scipy", "cma", "matplotlib", "python-can", "canopen"
 
 def versions() -> dict[str, str | None]:
     """feedrig, the firmware, Python and every library above (None: not installed)."""
-    import feedrig
     from feedrig import _native
+    from feedrig.version import __version__
 
-    out: dict[str, str | None] = {"feedrig": feedrig.__version__, "firmware": _native.FIRMWARE_VERSION,
+    out: dict[str, str | None] = {"feedrig": __version__, "firmware": _native.FIRMWARE_VERSION,
                                   "python": platform.python_version()}
     for name in _DISTRIBUTIONS:
         try:
