@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "feedrig/sim/rig.hpp"
@@ -102,6 +103,24 @@ int main(int argc, char** argv) {
     std::printf("# realistic rig (friction, ripple, dead time, noise, quantisation)\n");
     std::printf("plant_ns_per_tick_realistic modes=%d %.1f\n", kModes,
                 median_ns(real.plant_config(), reps, ticks));
+    // A/B of the mechanics at the table's position (issue 16): the same rig with
+    // [mechanics.stroke] off (one position); and the schedule's own cost at the
+    // paper-flexible 10-mode plant (no friction, ripple or sensors: two kernels
+    // and the blend against one kernel)
+    if (real.flexible.stroke_positions > 0) {
+      Rig one = real;
+      one.flexible.stroke_positions = 0;
+      std::printf("plant_ns_per_tick_realistic_one_position modes=%d %.1f\n", kModes,
+                  median_ns(one.plant_config(), reps, ticks));
+    }
+    if (!cfg.stroke.empty() || source == std::string("paper-flexible")) {
+      Rig fs = flex;
+      fs.flexible.stroke_positions = 9;
+      fs.flexible.stroke_from_m = fs.flexible.rail_workbench_x_m - 0.04;
+      fs.flexible.stroke_to_m = fs.flexible.rail_workbench_x_m + 0.04;
+      std::printf("plant_ns_per_tick_stroke modes=%d %.1f (paper-flexible with a 9-position stroke schedule)\n",
+                  kModes, median_ns(fs.plant_config(), reps, ticks));
+    }
     // A/B of the guide law: the same rig with the Karnopp Coulomb law instead
     // of LuGre (issue 16), and the LuGre solve's mean Newton iterations
     if (real.friction.model == FrictionModel::kLuGre) {

@@ -112,6 +112,17 @@ void validate_flexible_mechanics(const FlexibleMechanicsConfig& c, const std::st
   ck.within("participation_tol", c.participation_tol, 0.0, 1.0, "in");
   ck.positive("scale.joint_stiffness", c.joint_stiffness_scale);
   ck.positive("scale.body_stiffness", c.body_stiffness_scale);
+  if (c.stroke_positions != 0) {
+    ck.within("stroke.positions", static_cast<double>(c.stroke_positions), 2.0, 128.0, "(0 = off) in");
+    if (!(c.stroke_to_m > c.stroke_from_m)) ck.fail("stroke.to_m", "must be > stroke.from_m");
+    for (const char* k : {"stroke.from_m", "stroke.to_m"}) {
+      const double w = std::string(k) == "stroke.from_m" ? c.stroke_from_m : c.stroke_to_m;
+      for (double x : c.slider_x_m)
+        ck.within(k, w + x, 0.0, lr, "with every slider on the rail: x + sliders.x_m in");
+    }
+    if (c.rail_workbench_x_m < c.stroke_from_m || c.rail_workbench_x_m > c.stroke_to_m)
+      ck.fail("rail.workbench_x_m", "must lie within [stroke.from_m, stroke.to_m] (the table starts there)");
+  }
 }
 
 // ---------------------------------------------------------------------------
@@ -266,6 +277,13 @@ FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std
     r.real("k_parallel_n_m", c.bench_k_parallel_n_m);
     r.real("c_normal_n_s_m", c.bench_c_normal_n_s_m);
     r.real("c_parallel_n_s_m", c.bench_c_parallel_n_s_m);
+    r.reject_unknown();
+  }
+  {
+    TableReader r(top.sub("stroke"), top.key("stroke"));
+    r.real("from_m", c.stroke_from_m);
+    r.real("to_m", c.stroke_to_m);
+    r.integer("positions", c.stroke_positions);
     r.reject_unknown();
   }
   {
@@ -498,6 +516,8 @@ AssembledMechanics assemble_flexible_mechanics(const FlexibleMechanicsConfig& c,
     guide += sx / static_cast<double>(ns);
   }
 
+  a.workbench_coords = nw;
+  a.slider_coords = 2 * ns;
   a.rigid = Eigen::VectorXd::Zero(n);
   for (std::size_t i = 0; i < wb.red.coord_dof.size(); ++i) {
     const int d = wb.red.coord_dof[i];
@@ -598,6 +618,100 @@ ModalModel build_flexible_modal_model(const FlexibleMechanicsConfig& c) {
     m.modal_mass_kg[j] = j == 0 ? m_total : 1.0 / (smax * smax);
   }
   return m;
+}
+
+StrokeSchedule build_flexible_stroke_schedule(const FlexibleMechanicsConfig& c) {
+  StrokeSchedule sched;
+  if (c.stroke_positions == 0) return sched;
+  validate_flexible_mechanics(c);
+  // The reference: build_flexible_modal_model's selection, with its eigenvectors.
+  const ModalModel ref_model = build_flexible_modal_model(c);
+  const AssembledMechanics a0 = assemble_flexible_mechanics(c, Reduction::kCraigBampton);
+  const FlexibleModes f0 = flexible_modes(a0);
+  const int nm = static_cast<int>(ref_model.omega_rad_s.size());
+  const double m_total = c.moving_mass_kg();
+  const double sq = std::sqrt(m_total);
+  // The table's coordinates (workbench and sliders) are the same functionals at
+  // every position; the rail's are not. The match is a MAC weighted by the table's
+  // mass block (the rail adds no mass there: the joints are massless).
+  const auto table_part = [](const AssembledMechanics& a, const Eigen::VectorXd& v) {
+    const int nw = a.workbench_coords, ns = a.slider_coords;
+    Eigen::VectorXd t(nw + ns);
+    t << v.head(nw), v.tail(ns);
+    return t;
+  };
+  const auto table_mass = [](const AssembledMechanics& a) {
+    const int nw = a.workbench_coords, ns = a.slider_coords, n = static_cast<int>(a.M.rows());
+    Eigen::MatrixXd m = Eigen::MatrixXd::Zero(nw + ns, nw + ns);
+    m.topLeftCorner(nw, nw) = a.M.topLeftCorner(nw, nw);
+    m.bottomRightCorner(ns, ns) = a.M.bottomRightCorner(ns, ns);
+    (void)n;
+    return m;
+  };
+  const Eigen::MatrixXd mt = table_mass(a0);
+  // reference eigenvectors of the kept modes, matched by frequency
+  std::vector<Eigen::VectorXd> ref_t(static_cast<std::size_t>(nm));
+  for (int j = 1; j < nm; ++j) {
+    int best = -1;
+    double err = 1e300;
+    for (int i = 0; i < f0.lambda.size(); ++i) {
+      const double e = std::abs(std::sqrt(f0.lambda[i]) - ref_model.omega_rad_s[j]);
+      if (e < err) { err = e; best = i; }
+    }
+    ref_t[static_cast<std::size_t>(j)] = table_part(a0, f0.phi.col(best));
+  }
+  const int np = c.stroke_positions;
+  for (int k = 0; k < np; ++k) {
+    const double wx = c.stroke_from_m + (c.stroke_to_m - c.stroke_from_m) * k / (np - 1);
+    FlexibleMechanicsConfig ck = c;
+    ck.rail_workbench_x_m = wx;
+    const AssembledMechanics a = assemble_flexible_mechanics(ck, Reduction::kCraigBampton);
+    const FlexibleModes f = flexible_modes(a);
+    const int n = static_cast<int>(a.M.rows());
+    Eigen::MatrixXd phi(n, nm);
+    phi.col(0) = a.rigid / sq;
+    ModalModel m;
+    m.omega_rad_s = Eigen::VectorXd::Zero(nm);
+    std::vector<bool> used(static_cast<std::size_t>(f.lambda.size()), false);
+    for (int j = 1; j < nm; ++j) {
+      const Eigen::VectorXd& r = ref_t[static_cast<std::size_t>(j)];
+      const double rr = r.dot(mt * r);
+      int best = -1;
+      double best_mac = -1.0, best_dot = 0.0;
+      for (int i = 0; i < f.lambda.size(); ++i) {
+        if (used[static_cast<std::size_t>(i)]) continue;
+        const Eigen::VectorXd t = table_part(a, f.phi.col(i));
+        const double d = r.dot(mt * t), tt = t.dot(mt * t);
+        const double mac = tt > 0.0 ? d * d / (rr * tt) : 0.0;
+        if (mac > best_mac) { best_mac = mac; best = i; best_dot = d; }
+      }
+      if (best < 0 || best_mac < 0.9)
+        throw RigError("mechanics.stroke.positions",
+                       "mode " + std::to_string(j) + " (" + fmt(ref_model.omega_rad_s[j] / (2.0 * fe::kPi)) +
+                           " Hz) has no counterpart at stroke position " + fmt(wx) + " m (best MAC " +
+                           fmt(best_mac) + " < 0.9): shorten the stroke or change the mode count");
+      used[static_cast<std::size_t>(best)] = true;
+      phi.col(j) = best_dot < 0.0 ? (-f.phi.col(best)).eval() : f.phi.col(best);
+      m.omega_rad_s[j] = std::sqrt(f.lambda[best]);
+    }
+    m.damping = phi.transpose() * a.C * phi;
+    m.damping = 0.5 * (m.damping + m.damping.transpose()).eval();
+    m.total_mass_kg = m_total;
+    m.modal_mass_kg = Eigen::VectorXd::Zero(nm);
+    for (const char* p : kXPoints) {
+      Eigen::VectorXd s = (a.points.at(p) * phi).transpose();
+      s[0] = 1.0 / sq;
+      m.shapes[p] = s;
+    }
+    for (int j = 0; j < nm; ++j) {
+      double smax = 0.0;
+      for (const char* p : kXPoints) smax = std::max(smax, std::abs(m.shapes[p][j]));
+      m.modal_mass_kg[j] = j == 0 ? m_total : 1.0 / (smax * smax);
+    }
+    sched.x_m.push_back(wx - c.rail_workbench_x_m);
+    sched.models.push_back(std::move(m));
+  }
+  return sched;
 }
 
 ModalModel build_rigid_modal_model(double mass_kg) {

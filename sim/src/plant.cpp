@@ -288,45 +288,62 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
 
   // Continuous system, enabled power stage.
   const int iq = 0, iv = n_, ii = 2 * n_, iu = 2 * n_ + 1;
-  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(nx_, nx_);
-  Eigen::MatrixXd b = Eigen::MatrixXd::Zero(nx_, kNumInputs);
-  a.block(iq, iv, n_, n_).setIdentity();
-  a.block(iv, iq, n_, n_) = -Eigen::MatrixXd(omega2_.asDiagonal());
-  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(n_, n_);
-  if (mm.damping.size() != 0) d = mm.damping;
+  no_lag_ = ps.lag_s == 0.0;
+  // The continuous system of one modal model and its exact ZOH discretisations,
+  // enabled (all states) and open winding (mechanics only).
+  struct Discrete {
+    StateMatrix ad_on, ad_off;
+    InputMatrix bd_on, bd_off;
+  };
+  const auto discretise = [&](const ModalModel& model, const ModeVector& w2, const Eigen::VectorXd& pg,
+                              const Eigen::VectorXd& pm, const Eigen::VectorXd& pp) {
+    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(nx_, nx_);
+    Eigen::MatrixXd b = Eigen::MatrixXd::Zero(nx_, kNumInputs);
+    a.block(iq, iv, n_, n_).setIdentity();
+    a.block(iv, iq, n_, n_) = -Eigen::MatrixXd(w2.asDiagonal());
+    Eigen::MatrixXd d = Eigen::MatrixXd::Zero(n_, n_);
+    if (model.damping.size() != 0) d = model.damping;
+    d += cfg_.friction.viscous_n_s_per_m * pg * pg.transpose();
+    a.block(iv, iv, n_, n_) = -d;
+    a.block(iv, ii, n_, 1) = mo.thrust_constant_n_per_a * pm;
+    a(ii, ii) = -mo.resistance_ohm / mo.inductance_h;
+    a.block(ii, iv, 1, n_) = -(mo.back_emf_v_s_per_m / mo.inductance_h) * pm.transpose();
+    if (no_lag_) {
+      b(ii, 0) = 1.0 / mo.inductance_h;  // u_inv = u_in, u_inv row stays 0
+    } else {
+      a(ii, iu) = 1.0 / mo.inductance_h;
+      a(iu, iu) = -1.0 / ps.lag_s;
+      b(iu, 0) = 1.0 / ps.lag_s;
+    }
+    b.block(iv, 1, n_, 1) = pp;
+    b.block(iv, 2, n_, 1) = pm;
+    b.block(iv, 3, n_, 1) = pg;
+
+    Discrete r;
+    const ZohSystem on = zoh_discretise(a, b, dt_);
+    r.ad_on = on.ad;
+    r.bd_on = on.bd;
+    // Open winding (enable = 0): the current and inverter states are held at 0,
+    // so only the mechanical block evolves, driven by the force inputs.
+    const ZohSystem off = zoh_discretise(a.topLeftCorner(2 * n_, 2 * n_),
+                                         b.topRows(2 * n_).rightCols(kNumInputs - 1), dt_);
+    r.ad_off = StateMatrix::Zero(nx_, nx_);
+    r.bd_off = InputMatrix::Zero(nx_, kNumInputs);
+    r.ad_off.topLeftCorner(2 * n_, 2 * n_) = off.ad;
+    r.bd_off.topRows(2 * n_).rightCols(kNumInputs - 1) = off.bd;
+    require(r.ad_on.allFinite() && r.bd_on.allFinite() && r.ad_off.allFinite() && r.bd_off.allFinite(),
+            "discretisation produced non-finite matrices");
+    return r;
+  };
   const Eigen::VectorXd pg = phi_guide;
   const Eigen::VectorXd pm = phi_motor_;
-  d += cfg_.friction.viscous_n_s_per_m * pg * pg.transpose();
-  a.block(iv, iv, n_, n_) = -d;
-  a.block(iv, ii, n_, 1) = mo.thrust_constant_n_per_a * pm;
-  a(ii, ii) = -mo.resistance_ohm / mo.inductance_h;
-  a.block(ii, iv, 1, n_) = -(mo.back_emf_v_s_per_m / mo.inductance_h) * pm.transpose();
-  no_lag_ = ps.lag_s == 0.0;
-  if (no_lag_) {
-    b(ii, 0) = 1.0 / mo.inductance_h;  // u_inv = u_in, u_inv row stays 0
-  } else {
-    a(ii, iu) = 1.0 / mo.inductance_h;
-    a(iu, iu) = -1.0 / ps.lag_s;
-    b(iu, 0) = 1.0 / ps.lag_s;
+  {
+    Discrete r = discretise(mm, omega2_, pg, pm, Eigen::VectorXd(phi_payload));
+    ad_on_ = r.ad_on;
+    bd_on_ = r.bd_on;
+    ad_off_ = r.ad_off;
+    bd_off_ = r.bd_off;
   }
-  b.block(iv, 1, n_, 1) = phi_payload;
-  b.block(iv, 2, n_, 1) = pm;
-  b.block(iv, 3, n_, 1) = pg;
-
-  const ZohSystem on = zoh_discretise(a, b, dt_);
-  ad_on_ = on.ad;
-  bd_on_ = on.bd;
-
-  // Open winding: mechanics only; the electrical rows/columns are zero so that
-  // i and u_inv come out 0 and do not act on the mechanics.
-  const ZohSystem off = zoh_discretise(a.topLeftCorner(2 * n_, 2 * n_),
-                                       b.topRows(2 * n_).rightCols(kNumInputs - 1), dt_);
-  ad_off_ = StateMatrix::Zero(nx_, nx_);
-  bd_off_ = InputMatrix::Zero(nx_, kNumInputs);
-  ad_off_.topLeftCorner(2 * n_, 2 * n_) = off.ad;
-  bd_off_.topRows(2 * n_).rightCols(kNumInputs - 1) = off.bd;
-  require(ad_on_.allFinite() && bd_on_.allFinite() && ad_off_.allFinite() && bd_off_.allFinite(),
-          "discretisation produced non-finite matrices");
 
   ld_ = detail::round4(nx_);
   ncols_ = detail::round4(nx_ + kNumInputs);
@@ -389,6 +406,56 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
 
   kernel_v_ = detail::kernel_for(n_, true);
   kernel_all_ = detail::kernel_for(n_, false);
+
+  // Mechanics at the table's position: each stroke position's discrete systems.
+  if (!cfg_.stroke.empty()) {
+    const StrokeSchedule& st = cfg_.stroke;
+    const std::size_t np = st.x_m.size();
+    require(np >= 2 && st.models.size() == np, "stroke schedule needs >= 2 positions, one model each");
+    const double h = (st.x_m.back() - st.x_m.front()) / static_cast<double>(np - 1);
+    require(std::isfinite(h) && h > 0.0, "stroke positions must be finite and ascending");
+    for (std::size_t k = 0; k < np; ++k) {
+      require(std::abs(st.x_m[k] - (st.x_m.front() + h * static_cast<double>(k))) <= 1e-9 * (1.0 + std::abs(h)),
+              "stroke positions must be evenly spaced");
+    }
+    require(st.x_m.front() <= 0.0 && st.x_m.back() >= 0.0, "the stroke must contain the start position 0");
+    segs_.resize(np);
+    for (std::size_t k = 0; k < np; ++k) {
+      const ModalModel& m = st.models[k];
+      const std::string at = "stroke model " + std::to_string(k) + ": ";
+      require(m.omega_rad_s.size() == n && m.omega_rad_s.allFinite() && (m.omega_rad_s.array() >= 0.0).all() &&
+                  m.omega_rad_s[0] == 0.0,
+              at + "must have the reference's mode count, finite frequencies >= 0, a rigid mode 0");
+      require(m.damping.size() == 0 || (m.damping.rows() == n && m.damping.cols() == n && m.damping.allFinite()),
+              at + "modal damping must be n x n and finite");
+      auto sh = [&](const std::string& p) -> ModeVector {
+        auto it = m.shapes.find(p);
+        require(it != m.shapes.end() && it->second.size() == n && it->second.allFinite(),
+                at + "lacks point '" + p + "' or it is not finite with n entries");
+        require(it->second[0] == mm.shapes.at(p)[0], at + "rigid shape at '" + p + "' differs from the reference");
+        return it->second;
+      };
+      detail::StrokeSegment& g = segs_[k];
+      g.motor = sh("motor");
+      g.guide = sh("guide");
+      g.encoder = sh(cfg_.encoder.point);
+      g.mirror = sh(cfg_.interferometer.point);
+      g.omega2 = m.omega_rad_s.array().square().matrix();
+      const Discrete r = discretise(m, g.omega2, Eigen::VectorXd(g.guide), Eigen::VectorXd(g.motor),
+                                    Eigen::VectorXd(sh("payload")));
+      pack(r.ad_on, r.bd_on, g.on);
+      pack(r.ad_off, r.bd_off, g.off);
+      g.b3_on = r.bd_on.col(3);
+      g.b3_off = r.bd_off.col(3);
+    }
+    seg_x0_ = st.x_m.front();
+    seg_inv_h_ = 1.0 / h;
+    xs_a_ = StateVector::Zero(nx_);
+    xs_b_ = StateVector::Zero(nx_);
+    require(reinterpret_cast<std::uintptr_t>(xs_a_.data()) % 32 == 0 &&
+                reinterpret_cast<std::uintptr_t>(xs_b_.data()) % 32 == 0,
+            "scratch storage is not 32-byte aligned");
+  }
   x_ = StateVector::Zero(nx_);
   static_assert(alignof(Plant) >= 32, "the kernel assumes a 32-byte aligned state");
   require(reinterpret_cast<std::uintptr_t>(x_.data()) % 32 == 0, "state storage is not 32-byte aligned");
@@ -397,6 +464,7 @@ Plant::Plant(const PlantConfig& config) : cfg_(config) {
 
 void Plant::reset(std::uint64_t seed) {
   x_.setZero();
+  if (!segs_.empty()) locate_on_stroke();
   encoder_raw_m_ = 0.0;
   tick_ = 0;
   ifm_countdown_ = ifm_div_;
@@ -430,6 +498,7 @@ void Plant::record_sensors() {
 void Plant::set_state(const StateVector& x) {
   if (x.size() != nx_) throw std::invalid_argument("Plant::set_state: wrong state size");
   x_ = x;
+  if (!segs_.empty()) locate_on_stroke();
   encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);
 }
 
@@ -440,6 +509,10 @@ void Plant::sample_interferometer() {
 }
 
 void Plant::step(const fr_actuation_t& act) {
+  if (!segs_.empty()) {
+    step_scheduled(act);
+    return;
+  }
   if (act.tick != static_cast<std::uint32_t>(tick_)) ++tick_mismatches_;
   const bool on = act.enable != 0;
   const int ii = 2 * n_;
@@ -493,6 +566,99 @@ void Plant::step(const fr_actuation_t& act) {
 
   ++tick_;
   if (--ifm_countdown_ == 0) {  // tick_ % divider == 0, without a 64-bit division per tick
+    ifm_countdown_ = ifm_div_;
+    sample_interferometer();
+  }
+}
+
+// Mechanics at the table's position: the segment j and weight a of the rigid
+// displacement s = phi_0 q_0 between stroke positions j and j + 1 (clamped to
+// the ends), and the shapes blended there, (1 - a) phi_j + a phi_j+1.
+void Plant::locate_on_stroke() {
+  const double t = (phi_motor_[0] * x_[0] - seg_x0_) * seg_inv_h_;
+  const int last = static_cast<int>(segs_.size()) - 2;
+  int j = std::isfinite(t) ? static_cast<int>(std::floor(t)) : 0;
+  j = std::clamp(j, 0, last);
+  const double a = std::clamp(t - static_cast<double>(j), 0.0, 1.0);
+  seg_j_ = j;
+  seg_a_ = a;
+  const detail::StrokeSegment& g0 = segs_[static_cast<std::size_t>(j)];
+  const detail::StrokeSegment& g1 = segs_[static_cast<std::size_t>(j + 1)];
+  const double b = 1.0 - a;
+  phi_motor_ = b * g0.motor + a * g1.motor;
+  phi_guide_ = b * g0.guide + a * g1.guide;
+  phi_encoder_ = b * g0.encoder + a * g1.encoder;
+  phi_mirror_ = b * g0.mirror + a * g1.mirror;
+}
+
+// One tick with the stroke schedule: the two neighbouring positions' exact ZOH
+// systems, blended with the weight of the tick start, x' = (1 - a) S_j [x; u] +
+// a S_j+1 [x; u]. The friction force enters linearly, x'(F) = x'(0) + F b3, so the
+// Karnopp / LuGre solves see the guide functional of the tick start and the
+// blended guide-force column, consistent with the state they produce.
+void Plant::step_scheduled(const fr_actuation_t& act) {
+  if (act.tick != static_cast<std::uint32_t>(tick_)) ++tick_mismatches_;
+  const bool on = act.enable != 0;
+  const int ii = 2 * n_;
+
+  InputVector u;
+  u[0] = 0.0;
+  if (on) {
+    double v = act.voltage_cmd_v;
+    if (std::isnan(v)) v = 0.0;
+    v = std::clamp(v, -u_max_v_, u_max_v_);
+    if (dead_time_gain_v_ > 0.0) {
+      v -= dead_time_gain_v_ * std::clamp(x_[ii] / dead_time_band_a_, -1.0, 1.0);
+    }
+    u[0] = v;
+  } else {
+    x_[ii] = 0.0;
+    x_[ii + 1] = 0.0;
+  }
+  u[1] = f_ext_;
+  u[2] = 0.0;
+  u[3] = 0.0;
+  if (ripple_on_) u[2] = (ripple_a_ + ripple_kr_ * x_[ii]) * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
+
+  const detail::StrokeSegment& g0 = segs_[static_cast<std::size_t>(seg_j_)];
+  const detail::StrokeSegment& g1 = segs_[static_cast<std::size_t>(seg_j_ + 1)];
+  const double a = seg_a_, b = 1.0 - a;
+  kernel_all_((on ? g0.on : g0.off).m.data(), x_.data(), u.data(), xs_a_.data());
+  kernel_all_((on ? g1.on : g1.off).m.data(), x_.data(), u.data(), xs_b_.data());
+  if (coulomb_n_ > 0.0 || lugre_) {
+    const StateVector& c0 = on ? g0.b3_on : g0.b3_off;
+    const StateVector& c1 = on ? g1.b3_on : g1.b3_off;
+    double f = 0.0;
+    if (coulomb_n_ > 0.0) {
+      double v_free = 0.0, bv = 0.0;
+      for (int k = 0; k < n_; ++k) {
+        v_free += phi_guide_[k] * (b * xs_a_[n_ + k] + a * xs_b_[n_ + k]);
+        bv += phi_guide_[k] * (b * c0[n_ + k] + a * c1[n_ + k]);
+      }
+      f = std::clamp(-v_free / bv, -coulomb_n_, coulomb_n_);
+    } else {
+      double x_free = 0.0, bx = 0.0;
+      for (int k = 0; k < n_; ++k) {
+        x_free += phi_guide_[k] * (b * xs_a_[k] + a * xs_b_[k]);
+        bx += phi_guide_[k] * (b * c0[k] + a * c1[k]);
+      }
+      const double x_start = dot_in_order(phi_guide_, x_.data(), n_);
+      const double v_start = dot_in_order(phi_guide_, x_.data() + n_, n_);
+      f = -lugre_force(x_start, v_start, x_free, bx);
+    }
+    u[3] = f;
+    for (int k = 0; k < nx_; ++k) x_[k] = b * (xs_a_[k] + f * c0[k]) + a * (xs_b_[k] + f * c1[k]);
+  } else {
+    for (int k = 0; k < nx_; ++k) x_[k] = b * xs_a_[k] + a * xs_b_[k];
+  }
+  last_coulomb_n_ = u[3];
+  if (no_lag_ && on) x_[ii + 1] = u[0];
+  locate_on_stroke();
+  encoder_raw_m_ = dot_in_order(phi_encoder_, x_.data(), n_);
+  if (hist_on_) record_sensors();
+
+  ++tick_;
+  if (--ifm_countdown_ == 0) {
     ifm_countdown_ = ifm_div_;
     sample_interferometer();
   }
@@ -562,17 +728,32 @@ double Plant::lugre_force(double x_s, double v_s, double x_free, double bx) {
   return f;
 }
 
+ModeVector Plant::shape_here(const std::string& point) const {
+  const ModeVector& ref = shapes_.at(point);
+  if (segs_.empty()) return ref;
+  const std::size_t j = static_cast<std::size_t>(seg_j_);
+  return (1.0 - seg_a_) * ModeVector(cfg_.stroke.models[j].shapes.at(point)) +
+         seg_a_ * ModeVector(cfg_.stroke.models[j + 1].shapes.at(point));
+}
+
 double Plant::position_m(const std::string& point) const {
-  return shapes_.at(point).dot(x_.head(n_));
+  if (segs_.empty()) return shapes_.at(point).dot(x_.head(n_));
+  return shape_here(point).dot(x_.head(n_));
 }
 
 double Plant::velocity_m_s(const std::string& point) const {
-  return shapes_.at(point).dot(x_.segment(n_, n_));
+  if (segs_.empty()) return shapes_.at(point).dot(x_.segment(n_, n_));
+  return shape_here(point).dot(x_.segment(n_, n_));
 }
 
 double Plant::mechanical_energy_j() const {
   const auto q = x_.head(n_);
   const auto qd = x_.segment(n_, n_);
+  if (!segs_.empty()) {
+    const std::size_t j = static_cast<std::size_t>(seg_j_);
+    const ModeVector w2 = (1.0 - seg_a_) * segs_[j].omega2 + seg_a_ * segs_[j + 1].omega2;
+    return 0.5 * qd.squaredNorm() + 0.5 * (w2.array() * q.array().square()).sum();
+  }
   return 0.5 * qd.squaredNorm() + 0.5 * (omega2_.array() * q.array().square()).sum();
 }
 

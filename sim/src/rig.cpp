@@ -460,6 +460,11 @@ PlantConfig Rig::plant_config() const {
   c.interferometer = interferometer;
   c.current_sensor = current_sensor;
   c.mechanics = build_modal_model();
+  if (mechanics_kind == MechanicsKind::kFlexible && flexible.stroke_positions > 0) {
+    FlexibleMechanicsConfig fc = flexible;
+    fc.payload_mass_kg = payload_kg;
+    c.stroke = build_flexible_stroke_schedule(fc);
+  }
   if (guide_load.friction_coefficient > 0.0) {
     // the catalogue law on the normal load of the moving mass (payload included)
     const double w_n = c.mechanics.total_mass_kg * kGravity_m_s2 + guide_load.attraction_n + guide_load.preload_n;

@@ -4,11 +4,13 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <toml++/toml.h>
 
 #include "feedrig/sim/mechanics.hpp"
 #include "feedrig/sim/modal_analysis.hpp"
+#include "feedrig/sim/rig.hpp"
 
 using namespace feedrig::sim;
 
@@ -159,4 +161,44 @@ TEST_CASE("payload, thrust line and Rayleigh keys parse and are range checked", 
   CHECK(key("[mover]\nthrust_z_m = 5\n") == "mechanics.mover.thrust_z_m");
   CHECK(key("[workbench]\nrayleigh_beta_s = -1e-6\n") == "mechanics.workbench.rayleigh_beta_s");
   CHECK(key("[rail]\nrayleigh_beta_s = 1\n") == "mechanics.rail.rayleigh_beta_s");
+}
+
+TEST_CASE("realistic: the pitch mode falls with a payload's inertia as the hand calculation predicts", "[mechanics]") {
+  // The catalogue axis (sim/rigs/realistic.toml): a 0.60 m table with the 65 kg
+  // primary (1.35 kg m^2) and the payload at its centre x = 0.30, carriages at
+  // +-d = 0.20 m on the normal joints k_n (in series with the guide's k_z).
+  FlexibleMechanicsConfig c = load_rig_by_name("realistic").flexible;
+  c.participation_tol = 0.0;
+  c.modes = 10;
+  const ModalModel m0 = build_flexible_modal_model(c);
+  const int p0 = pitch_mode(m0);
+  REQUIRE(p0 > 0);
+  const double f0 = hz(m0, p0);
+  // hand: k_theta = 2 k d^2 with k = k_n k_z / (k_n + k_z); J0 = the plate's
+  // m L^2 / 12 + the primary's inertia (its centre of mass on the neutral axis)
+  const double d = 0.5 * (c.slider_x_m[1] - c.slider_x_m[0]);
+  const double k = c.bench_k_normal_n_m * c.guide_k_z_n_m / (c.bench_k_normal_n_m + c.guide_k_z_n_m);
+  const double k_theta = 2.0 * k * d * d;
+  const double m_plate = c.workbench.density_kg_m3 * c.workbench.length_m * c.workbench.width_m * c.workbench.height_m;
+  const double j0_hand = m_plate * c.workbench.length_m * c.workbench.length_m / 12.0 + c.mover_inertia_kg_m2;
+  const double f0_hand = std::sqrt(k_theta / j0_hand) / (2.0 * fe::kPi);
+  std::printf("realistic pitch: model %.2f Hz, hand %.2f Hz (J0 %.3f kg m^2, k_theta %.4g N m/rad)\n", f0, f0_hand,
+              j0_hand, k_theta);
+  CHECK(f0 == Approx(f0_hand).epsilon(0.05));
+  struct Case { double m, j, z; };
+  for (const Case q : {Case{20.0, 0.3, 0.0}, Case{50.0, 1.0, 0.05}, Case{10.0, 0.1, 0.15}, Case{200.0, 10.0, 0.0}}) {
+    c.payload_mass_kg = q.m;
+    c.payload_inertia_kg_m2 = q.j;
+    c.payload_z_m = q.z;
+    const ModalModel m = build_flexible_modal_model(c);
+    const int p = pitch_mode(m);
+    REQUIRE(p > 0);
+    const double j_add = q.j + q.m * q.z * q.z - std::pow(q.m * q.z, 2) / c.moving_mass_kg();
+    // the fall by hand: f = f0 sqrt(J0 / (J0 + J_add)), J0 the hand's (not fitted to f0)
+    const double predicted = f0 * std::sqrt(j0_hand / (j0_hand + j_add));
+    std::printf("realistic pitch: payload %.0f kg, J %.2f kg m^2, z %.2f m: model %.2f Hz, hand %.2f Hz (%+.2f %%)\n",
+                q.m, q.j, q.z, hz(m, p), predicted, 100.0 * (hz(m, p) / predicted - 1.0));
+    CHECK(hz(m, p) == Approx(predicted).epsilon(0.05));
+    CHECK(hz(m, p) < f0);  // it falls
+  }
 }

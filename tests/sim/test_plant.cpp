@@ -514,6 +514,13 @@ TEST_CASE("no heap allocation per tick", "[plant]") {
   cl.friction.stiffness_n_per_m = 1e7;
   cl.friction.damping_n_s_per_m = 3800.0;
   Plant pl(cl);
+  // mechanics at the table's position (a stroke schedule of four positions)
+  PlantConfig cs = cl;
+  for (int k = 0; k < 4; ++k) {
+    cs.stroke.x_m.push_back(-0.02 + 0.02 * k);
+    cs.stroke.models.push_back(three_mode_model(14.9, 200.0 + 5.0 * k, 800.0 - 7.0 * k, 0.02));
+  }
+  Plant ps(cs);
   double sink = 0;
   const long before = g_allocations.load();
   for (long k = 0; k < 20000; ++k) {
@@ -529,7 +536,15 @@ TEST_CASE("no heap allocation per tick", "[plant]") {
     pl.step(act(pl, test_voltage(k), (k / 5000) % 2 ? 0 : 1));
   }
   sink += pl.friction_state_m();
+  int segs_seen = 0, last_seg = -1;
+  for (long k = 0; k < 20000; ++k) {
+    sink += ps.sense().encoder_pos_m + ps.position_m("mirror");
+    ps.set_external_force_n(k < 10000 ? 60.0 : -60.0);
+    ps.step(act(ps, 0.0, 0));
+    if (ps.stroke_segment() != last_seg) ++segs_seen, last_seg = ps.stroke_segment();
+  }
   const long after = g_allocations.load();
+  CHECK(segs_seen >= 2);  // the table crossed grid positions
   CHECK(after == before);
   CHECK(std::isfinite(sink));
   // the counter works

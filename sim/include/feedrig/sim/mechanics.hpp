@@ -78,6 +78,14 @@ struct FlexibleMechanicsConfig {
   double participation_tol = 1e-3;  // drop modes with max named-point participation below this
 
   // Limit tests: multiply every joint stiffness / both bodies' E.
+  // [mechanics.stroke]: the model rebuilt at stroke_positions evenly spaced
+  // table positions (rail X of the workbench's left end) from stroke_from_m to
+  // stroke_to_m, the plant interpolating between them. 0 = off: one position,
+  // rail_workbench_x_m (the paper rigs).
+  int stroke_positions = 0;
+  double stroke_from_m = 0.0;
+  double stroke_to_m = 0.0;
+
   double joint_stiffness_scale = 1.0;
   double body_stiffness_scale = 1.0;
 
@@ -113,6 +121,14 @@ ModalModel build_flexible_modal_model(const FlexibleMechanicsConfig& c);
 // One mode, omega 0, zero damping, every point shape 1/sqrt(mass_kg).
 ModalModel build_rigid_modal_model(double mass_kg);
 
+// The stroke schedule of c (empty when c.stroke_positions == 0): the model at
+// each grid position with the modes of build_flexible_modal_model(c) (the
+// reference, at rail_workbench_x_m) matched by MAC on the table's coordinates
+// (workbench and sliders, the same at every position) and signed alike. Throws
+// RigError("mechanics.stroke.positions") when a reference mode has no
+// counterpart with MAC >= 0.9 at some position.
+StrokeSchedule build_flexible_stroke_schedule(const FlexibleMechanicsConfig& c);
+
 // ---- Lower level, for tests and diagnostics --------------------------------
 
 enum class Reduction { kCraigBampton, kFull };
@@ -122,6 +138,8 @@ enum class Reduction { kCraigBampton, kFull };
 struct AssembledMechanics {
   Eigen::MatrixXd M, C, K;
   Eigen::VectorXd rigid;  // the rigid X translation (1 on every moving X DOF)
+  int workbench_coords = 0;  // coordinates [0, workbench_coords): the workbench's (reduced)
+  int slider_coords = 0;     // the last slider_coords coordinates: the sliders' (X, Z)
   std::map<std::string, Eigen::RowVectorXd> points;  // X displacement = points[p] * q
 };
 AssembledMechanics assemble_flexible_mechanics(const FlexibleMechanicsConfig& c, Reduction r);

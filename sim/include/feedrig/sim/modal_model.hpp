@@ -7,6 +7,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace feedrig::sim {
 
@@ -40,6 +41,19 @@ struct ModalModel {
   // scaled so that its largest X displacement over the five required points is 1,
   // i.e. 1 / max_p shapes[p][i]^2 (mode 0: total_mass_kg). See docs/mechanics.md.
   Eigen::VectorXd modal_mass_kg;
+};
+
+// Mechanics at the table's position (issue 16): the modal model rebuilt at
+// positions x_m along the stroke (ascending, evenly spaced, >= 2; the table's
+// rigid X displacement from the position the reference model is built at), all
+// with the reference's modes in the same order and sign (matched by MAC on the
+// table's coordinates), so that one modal state is valid at every position. The
+// plant blends the two neighbouring positions' discrete systems linearly (see
+// docs/mechanics.md "Along the stroke"). Empty: one position (every rig before).
+struct StrokeSchedule {
+  std::vector<double> x_m;
+  std::vector<ModalModel> models;
+  bool empty() const { return x_m.empty(); }
 };
 
 }  // namespace feedrig::sim

@@ -53,6 +53,7 @@
 #include <limits>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -86,6 +87,12 @@ using StepKernel = void (*)(const double* packed, const double* x, const double*
 // The kernel for n_modes (1..kMaxModes, else nullptr): voltage_only reads u[0]
 // alone and returns bit for bit what the full kernel returns when u[1..3] are 0.
 StepKernel kernel_for(int n_modes, bool voltage_only);
+// One stroke position's discrete systems and shapes (PlantConfig::stroke).
+struct alignas(64) StrokeSegment {
+  PackedSystem on, off;
+  StateVector b3_on, b3_off;  // the Bd column of the guide force
+  ModeVector motor, guide, encoder, mirror, omega2;
+};
 }  // namespace detail
 
 struct MotorConfig {
@@ -163,6 +170,10 @@ struct PlantConfig {
   InterferometerConfig interferometer;
   CurrentSensorConfig current_sensor;
   ModalModel mechanics;                    // 1..kMaxModes modes, points motor/guide/payload + sensors
+  // Mechanics at the table's position: empty = `mechanics` everywhere (bit for bit
+  // the plant of before); else the models along the stroke, aligned with
+  // `mechanics` (same size and points), blended by the rigid displacement.
+  StrokeSchedule stroke;
 };
 
 // Portable pseudo-random source for sensor noise: xoshiro256** seeded through
@@ -256,8 +267,19 @@ class Plant {
   const InputMatrix& bd_open() const { return bd_off_; }
 
   const PlantConfig& config() const { return cfg_; }
+  // Stroke schedule: the segment index and blend weight in force (0, 0 without one).
+  int stroke_segment() const { return seg_j_; }
+  double stroke_weight() const { return seg_a_; }
 
  private:
+  void step_scheduled(const fr_actuation_t& a);
+  void locate_on_stroke();
+  ModeVector shape_here(const std::string& point) const;  // the point's shape at the table's position  // seg_j_, seg_a_ and the blended shapes at the current x_
+  std::vector<detail::StrokeSegment> segs_;
+  double seg_x0_ = 0.0, seg_inv_h_ = 0.0;
+  int seg_j_ = 0;
+  double seg_a_ = 0.0;
+  alignas(32) StateVector xs_a_, xs_b_;  // scratch of the two kernels
   void sample_interferometer();
   // x rounded to the nearest multiple of res (res = 0: x).
   static double quantise(double x, double res) { return res > 0.0 ? std::round(x / res) * res : x; }
