@@ -166,7 +166,7 @@ TEST_CASE("stroke: the plant between grid positions against the plant of the FE 
   CHECK(worst_one > 2.0 * worst);
 }
 
-TEST_CASE("stroke: the paper rigs keep one position; bad stroke keys are refused by name", "[mechanics][stroke]") {
+TEST_CASE("stroke: the paper rigs keep one position, bad stroke keys are refused by name", "[mechanics][stroke]") {
   for (const char* name : {"paper-rigid", "paper-flexible"}) {
     const Rig r = load_rig_by_name(name);
     CHECK(r.flexible.stroke_positions == 0);
