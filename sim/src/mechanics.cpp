@@ -688,8 +688,10 @@ StrokeSchedule build_flexible_stroke_schedule(const FlexibleMechanicsConfig& c) 
       if (best < 0 || best_mac < 0.9)
         throw RigError("mechanics.stroke.positions",
                        "mode " + std::to_string(j) + " (" + fmt(ref_model.omega_rad_s[j] / (2.0 * fe::kPi)) +
-                           " Hz) has no counterpart at stroke position " + fmt(wx) + " m (best MAC " +
-                           fmt(best_mac) + " < 0.9): shorten the stroke or change the mode count");
+                           " Hz) has no counterpart with the table's left end at rail x " + fmt(wx) +
+                           " m (best MAC " + fmt(best_mac) +
+                           " < 0.9): the modes change too much along the stroke for one modal state; "
+                           "shorten the stroke or change the mode count");
       used[static_cast<std::size_t>(best)] = true;
       phi.col(j) = best_dot < 0.0 ? (-f.phi.col(best)).eval() : f.phi.col(best);
       m.omega_rad_s[j] = std::sqrt(f.lambda[best]);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "feedrig/sim/joint_id.hpp"
@@ -187,4 +188,15 @@ TEST_CASE("stroke: the paper rigs keep one position, bad stroke keys are refused
   refused([](FlexibleMechanicsConfig& c) { c.stroke_to_m = c.stroke_from_m; }, "mechanics.stroke.to_m");
   refused([](FlexibleMechanicsConfig& c) { c.stroke_to_m = 0.9; }, "mechanics.stroke.to_m");
   refused([](FlexibleMechanicsConfig& c) { c.stroke_from_m = 0.3; }, "mechanics.rail.workbench_x_m");
+  // a rail so soft that its modes mix with the table's along the stroke: no
+  // one modal state fits every position, refused rather than interpolated
+  FlexibleMechanicsConfig soft = rig.flexible;
+  soft.rail.youngs_modulus_pa = 2e8;
+  try {
+    (void)build_flexible_stroke_schedule(soft);
+    FAIL("a soft rail's schedule was accepted");
+  } catch (const RigError& e) {
+    CHECK(e.key() == "mechanics.stroke.positions");
+    CHECK(std::string(e.what()).find("MAC") != std::string::npos);
+  }
 }
