@@ -1,6 +1,6 @@
 // feedrig-plant --link can: the plant simulator on a SocketCAN bus, with the
 // simulator control. It owns simulated time: paused, except while a RUN asked
-// for by the host (SIM_CONTROL 0x050) is in progress. Per tick k of a run it
+// for by the host (SIM_CONTROL 0x6D0) is in progress. Per tick k of a run it
 // sends SYNC(k) and its sensor PDO for tick k in one batch, waits for the
 // drive's actuation PDO for tick k, then advances the plant one tick holding
 // it. An actuation for an earlier tick is counted and ignored; one for a later

@@ -18,7 +18,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     co_frame_t f;
     memset(&f, 0, sizeof f);
-    static const uint32_t ids[] = {0x182, 0x181, 0x050, 0x051, 0x052};
+    static const uint32_t ids[] = {0x182, 0x181, 0x6D0, 0x6D1, 0x6D2};
     f.id = ids[data[0] % 5u];
     f.fd = (uint8_t)(data[1] >> 7);
     f.len = (uint8_t)(data[1] & 0x7F);

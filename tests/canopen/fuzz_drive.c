@@ -16,7 +16,7 @@ static co_drive_t g_node;
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static const uint32_t ids[] = {0x000, 0x080, 0x182, 0x401, 0x601, 0x702, 0x701, 0x050, 0x181};
+    static const uint32_t ids[] = {0x000, 0x080, 0x182, 0x401, 0x601, 0x702, 0x701, 0x6D0, 0x181};
     co_drive_config_t cfg;
     co_drive_config_defaults(&cfg);
     cfg.classic = (uint8_t)(size > 0 && (size & 1u)); /* odd-sized inputs: classic mode (segments) */

@@ -60,7 +60,30 @@ def test_dbc_decodes_the_plant_link() -> None:
     assert out["encoder_pos_m"] == v and out["bus_voltage_v"] == math.inf and out["tick"] == 5
     act = db.get_message_by_frame_id(0x181)
     assert act.is_fd and act.length == 32
-    assert db.get_message_by_frame_id(0x050).name == "SIM_CONTROL"
+    assert db.get_message_by_frame_id(0x6D0).name == "SIM_CONTROL"
+
+
+# CiA 301 (7.3.5) restricted CAN-IDs: not for SYNC, TIME, EMCY, PDO, SDO or anything of one's own
+CIA301_RESTRICTED = ((0x000, 0x07F), (0x101, 0x180), (0x581, 0x5FF), (0x601, 0x67F), (0x6E0, 0x6FF),
+                     (0x701, 0x7FF))
+
+
+def test_no_frame_of_the_dbc_on_a_restricted_can_id() -> None:
+    """Every frame of both DBCs sits outside the CAN-IDs CiA 301 restricts, but for the services
+    the standard gives them to (NMT 0x000, heartbeat / boot-up 0x700 + node id); the simulator's
+    own frames (SIM_CONTROL, SIM_REPLY, SIM_STATUS) in 0x6D0-0x6D2."""
+    import cantools
+
+    for path in (DBC_PATH, DBC_PATH.with_name("feedrig-classic.dbc")):
+        db = cantools.database.load_file(str(path))
+        for m in db.messages:
+            if m.name == "NMT" or m.name.startswith("HEARTBEAT_"):
+                continue
+            hits = [r for r in CIA301_RESTRICTED if r[0] <= m.frame_id <= r[1]]
+            assert not hits, f"{path.name}: {m.name} on 0x{m.frame_id:03X}, restricted by CiA 301 ({hits})"
+    db = cantools.database.load_file(str(DBC_PATH))
+    assert [db.get_message_by_name(n).frame_id for n in ("SIM_CONTROL", "SIM_REPLY", "SIM_STATUS")] == \
+        [0x6D0, 0x6D1, 0x6D2]
 
 
 # ---- over the bus ----------------------------------------------------------------------------------
@@ -294,7 +317,7 @@ def test_classic_dbc_describes_the_segments() -> None:
 
     db = cantools.database.load_file(str(DBC_CLASSIC_PATH))
     full = cantools.database.load_file(str(DBC_PATH))
-    for name, fid, n in (("SIM_STATUS_SEG", 0x052, 7), ("ACTUATION_SEG", 0x181, 5), ("SENSORS_SEG", 0x182, 7)):
+    for name, fid, n in (("SIM_STATUS_SEG", 0x6D2, 7), ("ACTUATION_SEG", 0x181, 5), ("SENSORS_SEG", 0x182, 7)):
         m = db.get_message_by_name(name)
         assert m.frame_id == fid and not m.is_fd and m.length == 8 and m.is_multiplexed()
         # split an FD payload by hand as the C core does (co_seg_split) and take it back through the DBC

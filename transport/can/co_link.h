@@ -9,9 +9,6 @@
  *
  * Bus layout (11-bit identifiers; drive node id N = 1, plant node id P = 2 by default):
  *   0x000        NMT                          host -> all      classic, 2 bytes
- *   0x050        SIM_CONTROL                  host -> plant    classic, 8 bytes
- *   0x051        SIM_REPLY                    plant -> host    classic, 8 bytes
- *   0x052        SIM_STATUS                   plant -> host    CAN FD, 48 bytes
  *   0x080        SYNC (one per lockstep tick) plant -> all      classic, 1 byte (counter 1..240)
  *   0x080+N      EMCY                         drive -> host    classic, 8 bytes
  *   0x180+N      TPDO1 actuation              drive -> plant   CAN FD, 32 bytes
@@ -25,6 +22,12 @@
  *                (the CiA 402 PDOs are the drive's defaults, remappable: docs/cia402.md)
  *   0x580+N/0x600+N  SDO server / client      classic, 8 bytes
  *   0x700+N/0x700+P  heartbeat / boot-up      classic, 1 byte
+ *   0x6D0        SIM_CONTROL                  host -> plant    classic, 8 bytes
+ *   0x6D1        SIM_REPLY                    plant -> host    classic, 8 bytes
+ *   0x6D2        SIM_STATUS                   plant -> host    CAN FD, 48 bytes
+ *                (the simulator's own frames, no CANopen object: in 0x680..0x6DF, which CiA 301
+ *                neither restricts (7.3.5: 0x000-0x07F, 0x101-0x180, 0x581-0x5FF, 0x601-0x67F,
+ *                0x6E0-0x6FF, 0x701-0x7FF) nor gives to the predefined connection set)
  *
  * The plant-link PDOs carry doubles as IEEE-754 little-endian bytes (bit
  * exact) and the tick number, plant reset epoch and run id, so a lost, late,
@@ -35,7 +38,7 @@
  * Classic mode (--can-mode classic; a classic-only bus, MTU 16): the three FD frames above
  * travel each as a numbered sequence of classic 8-byte frames on the same identifier, sent
  * back to back in one batch; every other frame is unchanged:
- *   0x052        SIM_STATUS   7 segments (48 payload bytes)
+ *   0x6D2        SIM_STATUS   7 segments (48 payload bytes)
  *   0x180+N      actuation    5 segments (32 payload bytes)
  *   0x180+P      sensors      7 segments (48 payload bytes)
  * Segment byte 0: bits 0..2 the segment index (0 first), bits 3..7 the tick number & 31
@@ -67,9 +70,9 @@ typedef struct {
 /* Fixed identifiers. */
 enum {
     CO_ID_NMT = 0x000,
-    CO_ID_SIM_CONTROL = 0x050,
-    CO_ID_SIM_REPLY = 0x051,
-    CO_ID_SIM_STATUS = 0x052,
+    CO_ID_SIM_CONTROL = 0x6D0, /* the simulator link: outside every CAN-ID CiA 301 restricts (7.3.5) */
+    CO_ID_SIM_REPLY = 0x6D1,
+    CO_ID_SIM_STATUS = 0x6D2,
     CO_ID_SYNC = 0x080,
     CO_ID_EMCY = 0x080,     /* + node id */
     CO_ID_TPDO1 = 0x180,    /* + node id */

@@ -374,7 +374,7 @@ class CanLink:
             self.pair.start()
         n = node_id
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False}
-                   for i in (0x080 + n, 0x280 + n, 0x580 + n, 0x700 + n, 0x700 + plant_node, 0x051, 0x052)]
+                   for i in (0x080 + n, 0x280 + n, 0x580 + n, 0x700 + n, 0x700 + plant_node, 0x6D1, 0x6D2)]
         self.network = canopen.Network()
         try:
             self.network.connect(interface="socketcan", channel=can_if, fd=can_mode == "fd", can_filters=filters)
@@ -390,8 +390,8 @@ class CanLink:
     # ---- set-up ---------------------------------------------------------------------------
 
     def _setup(self, canopen: Any) -> None:
-        self.network.subscribe(0x051, self._on_sim_reply)
-        self.network.subscribe(0x052, self._on_sim_status)
+        self.network.subscribe(0x6D1, self._on_sim_reply)
+        self.network.subscribe(0x6D2, self._on_sim_status)
         self.network.subscribe(0x700 + self.plant_node, self._on_plant_heartbeat)
         node = canopen.BaseNode402(self.node_id, str(EDS_PATH))
         self.network.add_node(node)
@@ -806,7 +806,7 @@ class CanLink:
                                                        "inject_kind": kind, "arg": arg})
         while not self._replies.empty():
             self._replies.get_nowait()
-        self.network.send_message(0x050, data)
+        self.network.send_message(0x6D0, data)
         return self._seq
 
     def _reply(self, seq: int, what: str, silence_s: float) -> dict[str, Any]:
