@@ -283,8 +283,18 @@ static void cascade(fr_axis_t *ax, const fr_sensors_t *in)
     /* current feedback filter, every tick */
     fr_lag_step(&d->i_filter, &c->i_fb_a, in->current_a);
 
+    /* a speed or current set-point from the port (ENABLED only): the position loop is open */
+    const uint8_t direct = ax->state == FR_STATE_ENABLED ? ax->setpoint_kind : (uint8_t)FR_SETPOINT_POSITION;
+
     /* position loop */
-    if (ax->pos_phase == 0u) {
+    if (direct != FR_SETPOINT_POSITION) {
+        c->pos_err_m = 0.0;
+        const double v = direct == FR_SETPOINT_SPEED ? ax->setpoint_speed_m_s : 0.0;
+        c->v_cmd_m_s = fr_clamp(v, -p->v_limit_m_s, p->v_limit_m_s);
+        if (c->v_cmd_m_s != v) {
+            limits |= FR_LIMIT_SPEED;
+        }
+    } else if (ax->pos_phase == 0u) {
         c->pos_err_m = c->ref_m - p->kpf * c->encoder_m;
         double v = p->kp * c->pos_err_m + p->kvff * c->ref_vel_m_s;
         if (ax->ex_on) { /* a frequency-response measurement: open or excite here */
@@ -319,8 +329,17 @@ static void cascade(fr_axis_t *ax, const fr_sensors_t *in)
         c->v_fb_m_s = fr_biquad_step(&d->v_filt[1], &c->v_filt[1], c->v_filt1_m_s);
         c->v_err_m_s = c->v_cmd_m_s - c->v_fb_m_s;
         const double i_ff = p->kaff_a_per_m_s2 * c->ref_acc_m_s2;
-        fr_pi_step(&d->speed_pi, &c->speed_pi, c->v_err_m_s);
-        c->i_sp_a = c->speed_pi.out + i_ff;
+        if (direct == FR_SETPOINT_CURRENT) { /* the speed loop open; its integral restarts from the
+                                                current set-point, so a change to speed is bumpless */
+            c->speed_pi.integ = fr_clamp(ax->setpoint_current_a, -c->i_limit_eff_a, c->i_limit_eff_a);
+            c->speed_pi.out_unsat = c->speed_pi.integ;
+            c->speed_pi.out = c->speed_pi.integ;
+            c->speed_pi.saturated = 0;
+            c->i_sp_a = ax->setpoint_current_a;
+        } else {
+            fr_pi_step(&d->speed_pi, &c->speed_pi, c->v_err_m_s);
+            c->i_sp_a = c->speed_pi.out + i_ff;
+        }
         c->i_filt1_a = fr_biquad_step(&d->i_filt[0], &c->i_filt[0], c->i_sp_a);
         c->i_filt2_a = fr_biquad_step(&d->i_filt[1], &c->i_filt[1], c->i_filt1_a);
         double i = c->i_filt2_a;
@@ -444,6 +463,9 @@ static void reference(fr_axis_t *ax)
 {
     fr_cascade_t *c = &ax->c;
     if (ax->state != FR_STATE_RUNNING) {
+        if (ax->setpoint_kind != FR_SETPOINT_POSITION) { /* position loop open: it follows the axis */
+            ax->hold_m = c->encoder_m;
+        }
         c->ref_m = ax->hold_m;
         c->ref_vel_m_s = 0.0;
         c->ref_acc_m_s2 = 0.0;

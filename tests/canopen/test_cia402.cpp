@@ -1,7 +1,7 @@
 // CiA 402 on the drive node: every transition of the device state machine, the option
 // codes and their behaviour, the statusword bits, the factor group and units, the modes
-// (profile position with its handshake, profile velocity, homing, CSP with SYNC-driven
-// targets and 0x60C2) and the remappable PDOs (CiA 301).
+// (profile position with its handshake, profile velocity, homing, CSP, CSV and CST with
+// SYNC-driven targets and 0x60C2) and the remappable PDOs (CiA 301).
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstring>
@@ -379,6 +379,125 @@ TEST_CASE("402: CSP follows SYNC-driven targets, interpolates over 0x60C2, shows
   t.len = 2;
   h.rx(t);
   CHECK(h.emcy_codes() == std::vector<uint16_t>{CO_EMCY_PDO_LENGTH});
+}
+
+namespace {
+// RPDO4 synchronous (type 1), mapped as given: the master's configuration in PRE-OPERATIONAL.
+void rpdo4_sync(Harness& h, std::initializer_list<uint32_t> map) {
+  h.nmt(0x80, 1);
+  REQUIRE(h.download_u32(0x1403, 1, 0x80000501u) == 0);
+  REQUIRE(h.download_u8(0x1603, 0, 0) == 0);
+  uint8_t sub = 1;
+  for (uint32_t m : map) REQUIRE(h.download_u32(0x1603, sub++, m) == 0);
+  REQUIRE(h.download_u8(0x1603, 0, static_cast<uint8_t>(map.size())) == 0);
+  REQUIRE(h.download_u8(0x1403, 2, 1) == 0);
+  REQUIRE(h.download_u32(0x1403, 1, 0x00000501u) == 0);
+  h.operational();
+}
+co_frame_t rpdo4(std::initializer_list<uint8_t> bytes) { return Harness::frame(0x501, bytes); }
+}  // namespace
+
+TEST_CASE("402: CSV runs the speed loop on SYNC-driven target velocities, interpolated over 0x60C2",
+          "[canopen][402][csv]") {
+  Rig r;
+  auto& h = r.h;
+  CHECK((h.upload_uint(0x6502, 0) & 0x0300u) == 0x0300u);  // csv and cst supported
+  rpdo4_sync(h, {0x60FF0020u});
+  r.enable(CO_MODE_CSV);
+  CHECK(static_cast<int8_t>(h.upload_uint(0x6061, 0)) == CO_MODE_CSV);  // modes display
+  CHECK((sw(h) & 0x1000) == 0);  // no target yet: not following, the position held
+  r.ticks(10);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_POSITION);
+  // 20 mm/s by RPDO4: taken over at the next SYNC, not at reception
+  h.rx(rpdo4({0x20, 0x4E, 0x00, 0x00}));
+  CHECK(h.d().p.target_vel == 0);
+  r.ticks(1);
+  CHECK(h.d().p.target_vel == 20000);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_SPEED);
+  CHECK(h.ax().setpoint_speed_m_s == Approx(0.02));  // 0x60C2 = one tick: at once
+  CHECK((sw(h) & 0x1000) != 0);  // the drive follows the target velocity
+  r.ticks(2000);
+  CHECK(i32(h, 0x606C) == Approx(20000).margin(200));
+  CHECK(r.plant.velocity_m_s() == Approx(0.02).margin(2e-4));
+  const double x0 = r.plant.position_m();
+  r.ticks(2000);  // 0.1 s at 20 mm/s: 2 mm
+  CHECK(r.plant.position_m() - x0 == Approx(0.002).margin(2e-5));
+  CHECK(std::abs(h.ax().c.ref_m - h.ax().c.encoder_m) < 1e-12);  // the position loop open: no following error
+  // a 10-tick interpolation period: from 20 to -20 mm/s in 10 equal steps
+  REQUIRE(h.download_u8(0x60C2, 1, 5) == 0);
+  REQUIRE(h.download_u8(0x60C2, 2, static_cast<uint8_t>(-4)) == 0);  // 500 us
+  h.rx(rpdo4({0xE0, 0xB1, 0xFF, 0xFF}));  // -20000
+  r.ticks(1);
+  CHECK(h.ax().setpoint_speed_m_s == Approx(0.016));
+  r.ticks(4);
+  CHECK(h.ax().setpoint_speed_m_s == Approx(0.0));
+  r.ticks(5);
+  CHECK(h.ax().setpoint_speed_m_s == Approx(-0.02));
+  r.ticks(2000);
+  CHECK(r.plant.velocity_m_s() == Approx(-0.02).margin(2e-4));
+  // quick stop (option 2): the quick-stop ramp from the speed the axis has, then 12
+  REQUIRE(cw(h, kQuickStop) == 0);
+  CHECK(std::string(state(h)) == "QUICK STOP ACTIVE");
+  r.ticks(1);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_POSITION);
+  r.ticks(200);  // 20 mm/s at 10 m/s^2: 2 ms
+  CHECK(std::string(state(h)) == "SWITCH ON DISABLED");
+  CHECK(std::abs(r.plant.velocity_m_s()) < 2e-3);
+}
+
+TEST_CASE("402: CST gives SYNC-driven target torques to the current loop; torque actual and demand",
+          "[canopen][402][cst]") {
+  Rig r;
+  auto& h = r.h;
+  rpdo4_sync(h, {0x60710010u});  // RPDO4: target torque (INTEGER16)
+  r.enable(CO_MODE_CST);
+  CHECK(static_cast<int8_t>(h.upload_uint(0x6061, 0)) == CO_MODE_CST);
+  CHECK(h.upload_uint(0x6075, 0) == 10000u);  // rated current 10 A: 1000 per mille
+  h.rx(rpdo4({100, 0}));  // 100 per mille: 1 A
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_POSITION);  // not before the SYNC
+  r.ticks(1);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_CURRENT);
+  CHECK(h.ax().setpoint_current_a == Approx(1.0));
+  CHECK((sw(h) & 0x1000) != 0);
+  r.ticks(199);
+  CHECK(static_cast<int16_t>(h.upload_uint(0x6074, 0)) == 100);  // torque demand
+  CHECK(static_cast<int16_t>(h.upload_uint(0x6077, 0)) == Approx(100).margin(2));  // torque actual
+  // no friction on the rigid plant: 1 A accelerates 14.9 kg at 94.9 N / 14.9 kg for the next 0.02 s
+  const double v0 = r.plant.velocity_m_s();
+  r.ticks(400);
+  CHECK(r.plant.velocity_m_s() - v0 == Approx(94.9 / 14.9 * 0.02).epsilon(0.01));
+  h.rx(rpdo4({0, 0}));  // no torque: it coasts
+  r.ticks(20);
+  const double v1 = r.plant.velocity_m_s();
+  r.ticks(200);
+  CHECK(r.plant.velocity_m_s() == Approx(v1).epsilon(0.01));
+  CHECK(h.ax().setpoint_current_a == 0.0);
+  // disable operation (5): output off, the set-point is the position hold's again
+  REQUIRE(cw(h, kSwitchOn) == 0);
+  CHECK(std::string(state(h)) == "SWITCHED ON");
+  CHECK((sw(h) & 0x1000) == 0);
+  r.ticks(1);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_POSITION);
+}
+
+TEST_CASE("402: CSV / CST at a software position limit hold the limit (bit 11) until the set-point turns",
+          "[canopen][402][cst]") {
+  Rig r;
+  auto& h = r.h;
+  rpdo4_sync(h, {0x60710010u});
+  REQUIRE(put_i32(h, 0x607D, 1, -100000) == 0);
+  REQUIRE(put_i32(h, 0x607D, 2, 50) == 0);  // 50 um
+  r.enable(CO_MODE_CST);
+  h.rx(rpdo4({50, 0}));  // 0.5 A outward
+  r.ticks(6000);
+  CHECK((sw(h) & 0x0800) != 0);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_POSITION);
+  CHECK(std::abs(i32(h, 0x6064) - 50) <= 5);
+  CHECK(h.ax().state == FR_STATE_ENABLED);
+  h.rx(rpdo4({0xCE, 0xFF}));  // -50 per mille: back inside, the current loop again
+  r.ticks(2);
+  CHECK(h.ax().setpoint_kind == FR_SETPOINT_CURRENT);
+  CHECK((sw(h) & 0x0800) == 0);
 }
 
 TEST_CASE("402: software position limits clamp the demand and show internal limit active", "[canopen][402]") {

@@ -50,7 +50,7 @@ TEST_CASE("SDO expedited, segmented and block upload", "[canopen][sdo]") {
   CHECK(std::string(name.data.begin(), name.data.end()) == "feedrig drive");
   CHECK(h.upload_f64(0x60F6, 1) == 13.453);
   CHECK(h.upload_uint(0x60F6, 0) == 2);
-  CHECK(h.upload_uint(0x6502, 0) == 0x000100A5u);  // pp, pv, homing, csp; bit 16 the test move
+  CHECK(h.upload_uint(0x6502, 0) == 0x000103A5u);  // pp, pv, homing, csp; bit 16 the test move
   CHECK(static_cast<int8_t>(h.upload_uint(0x6060, 0)) == CO_MODE_TEST_MOVE);
   const cotest::SdoResult blk = h.block_upload(0x1008, 0);
   CHECK(std::string(blk.data.begin(), blk.data.end()) == "feedrig drive");

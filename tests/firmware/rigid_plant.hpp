@@ -57,6 +57,7 @@ class RigidPlant {
     }
 
     double position_m() const { return x_(3); }
+    double velocity_m_s() const { return x_(2); }
     double current_a() const { return x_(1); }
     void set_current_a(double i) { x_(1) = i; }
     uint32_t tick() const { return tick_; }

@@ -93,6 +93,13 @@ enum {
     FR_LIMIT_DUTY = 1u << 3     /* duty saturated at +-1 by the bus voltage */
 };
 
+/* What the cascade follows while ENABLED (fr_axis_t.setpoint_kind). */
+typedef enum {
+    FR_SETPOINT_POSITION = 0, /* hold_m: position, speed and current loops closed */
+    FR_SETPOINT_SPEED = 1,    /* setpoint_speed_m_s: speed and current loops */
+    FR_SETPOINT_CURRENT = 2   /* setpoint_current_a: the current loop alone */
+} fr_setpoint_kind_t;
+
 /* Controller intermediates, kept so a trace can show them: every double here
  * and each PI's integ, out_unsat and out (the current PI's out is uc) is a
  * traceable signal (fr_signal_t). */
@@ -164,6 +171,15 @@ typedef struct {
     fr_move_t move;
     double move_origin_m;
     double hold_m;             /* position held while ENABLED */
+    /* the set-point a port gives while ENABLED (a test move ignores it): FR_SETPOINT_POSITION
+     * (0, the default) holds hold_m; FR_SETPOINT_SPEED runs the speed loop on setpoint_speed_m_s
+     * with the position loop open; FR_SETPOINT_CURRENT gives setpoint_current_a to the current
+     * setpoint filters with the position and speed loops open. With either of the two the
+     * position reference follows the encoder (no following error) and hold_m is kept there, so
+     * going back to FR_SETPOINT_POSITION holds where the axis is. */
+    uint8_t setpoint_kind;     /* fr_setpoint_kind_t */
+    double setpoint_speed_m_s;
+    double setpoint_current_a;
     uint32_t move_start_tick;
     uint32_t move_ticks;       /* length of the move [ticks] */
     uint32_t move_elapsed;     /* ticks of the move done */

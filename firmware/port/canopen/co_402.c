@@ -3,8 +3,10 @@
  * The device state machine as the profile draws it (transitions 0..16), the option codes
  * of quick stop, shutdown, disable operation, halt and fault reaction, the factor group
  * (user units <-> metres), and the set-point generator of the modes: profile position,
- * profile velocity, homing (current position), cyclic synchronous position. The firmware
- * core holds the position the port gives it (fr_axis_t.hold_m) while ENABLED; the test
+ * profile velocity, homing (current position), cyclic synchronous position, velocity and
+ * torque. The firmware core holds the position the port gives it (fr_axis_t.hold_m) while
+ * ENABLED, or runs its speed / current loop on the port's set-point in the cyclic synchronous
+ * velocity / torque modes (fr_axis_t.setpoint_kind); the test
  * move (mode -16) is the core's own reference generator and the port leaves it alone, so
  * a test move over CAN is the linked rig's bit for bit.
  *
@@ -69,6 +71,13 @@ static double acc_m_s2(const co_drive_t *d, uint32_t user) { return (double)user
 int32_t co_402_pos_increments(const co_drive_t *d, double x_m)
 {
     return sat_i32((x_m - d->p.zero_m) * (double)d->p.enc_inc / (double)d->p.enc_rev);
+}
+
+/* Torque per mille of the rated torque in amperes: the force is proportional to the current,
+ * and the rated torque is the one at the rated current 0x6075. */
+double co_402_torque_a(const co_drive_t *d, int32_t permille)
+{
+    return (double)permille * (double)d->p.rated_ma * 1.0e-6;
 }
 
 int16_t co_402_current_permille(const co_drive_t *d, double i_a)
@@ -200,6 +209,12 @@ uint16_t co_drive_statusword(const co_drive_t *d)
             sw |= 0x2000u;
         }
         break;
+    case CO_MODE_CSV:
+    case CO_MODE_CST:
+        if (oe && p->cyc_valid && p->stop == CO_STOP_NONE) {
+            sw |= 0x1000u; /* the drive follows the target velocity / torque */
+        }
+        break;
     case CO_MODE_TEST_MOVE:
         if (ax->state != FR_STATE_RUNNING && !ax->start_requested) {
             sw |= 0x0400u; /* no test move in progress */
@@ -253,6 +268,7 @@ static void drive_off(co_drive_t *d)
     d->p.pp_active = 0;
     d->p.pp_buffered = 0;
     d->p.csp_valid = 0;
+    d->p.cyc_valid = 0;
     d->p.fe_ticks = 0;
     d->p.following_error = 0;
     d->p.win_ticks = 0;
@@ -314,6 +330,8 @@ static uint32_t enter_operation_enabled(co_drive_t *d)
     d->p.stop = CO_STOP_NONE;
     d->p.stopped = 0;
     d->p.csp_valid = 0; /* CSP follows a target only once one is written after enabling */
+    d->p.cyc_valid = 0; /* so do CSV and CST */
+    d->p.cyc_value = 0.0;
     d->p.pp_active = 0;
     d->p.pp_buffered = 0;
     d->p.win_ticks = 0;
@@ -450,8 +468,8 @@ uint32_t co_402_controlword(co_drive_t *d, uint16_t cw)
         } else if (enable_op) {
             /* mode-specific bits */
             const int halt = (cw & 0x0100u) != 0u;
-            if (halt && !(prev & 0x0100u) && d->mode != CO_MODE_CSP && d->mode != CO_MODE_TEST_MOVE &&
-                p->stop == CO_STOP_NONE) {
+            if (halt && !(prev & 0x0100u) && d->mode != CO_MODE_CSP && d->mode != CO_MODE_CSV &&
+                d->mode != CO_MODE_CST && d->mode != CO_MODE_TEST_MOVE && p->stop == CO_STOP_NONE) {
                 begin_stop(d, CO_STOP_HALT, p->halt_option);
             } else if (!halt && p->stop == CO_STOP_HALT) {
                 p->stop = CO_STOP_NONE; /* halt released: the mode goes on */
@@ -518,7 +536,7 @@ uint32_t co_402_controlword(co_drive_t *d, uint16_t cw)
 uint32_t co_402_set_mode(co_drive_t *d, int8_t mode)
 {
     if (mode != CO_MODE_NONE && mode != CO_MODE_PP && mode != CO_MODE_PV && mode != CO_MODE_HOMING &&
-        mode != CO_MODE_CSP && mode != CO_MODE_TEST_MOVE) {
+        mode != CO_MODE_CSP && mode != CO_MODE_CSV && mode != CO_MODE_CST && mode != CO_MODE_TEST_MOVE) {
         record_refusal(d, FR_E_RANGE, CO_ABORT_VALUE);
         return CO_ABORT_VALUE;
     }
@@ -532,6 +550,8 @@ uint32_t co_402_set_mode(co_drive_t *d, int8_t mode)
         p->pp_buffered = 0;
         p->pp_ack = 0;
         p->csp_valid = 0;
+        p->cyc_valid = 0;
+        p->cyc_value = 0.0;
         p->sp_v = 0.0;
         p->win_ticks = 0;
         p->homed = mode == CO_MODE_HOMING ? 0u : p->homed;
@@ -549,6 +569,26 @@ void co_402_target_written(co_drive_t *d, int32_t target)
     }
 }
 
+static void cyclic_written(co_drive_t *d, int8_t mode)
+{
+    if (d->mode == mode && d->s402 == CO_402_OPERATION_ENABLED) {
+        d->p.cyc_valid = 1;
+        d->p.cyc_new = 1;
+    }
+}
+
+void co_402_velocity_written(co_drive_t *d, int32_t target)
+{
+    d->p.target_vel = target;
+    cyclic_written(d, CO_MODE_CSV);
+}
+
+void co_402_torque_written(co_drive_t *d, int16_t target)
+{
+    d->p.target_torque = target;
+    cyclic_written(d, CO_MODE_CST);
+}
+
 /* The core latched a fault: FAULT REACTION ACTIVE (13), the reaction, FAULT (14). */
 void co_402_fault(co_drive_t *d)
 {
@@ -562,6 +602,7 @@ void co_402_fault(co_drive_t *d)
     d->p.pp_buffered = 0;
     d->p.pp_ack = 0;
     d->p.csp_valid = 0;
+    d->p.cyc_valid = 0;
     d->s402 = CO_402_FAULT;
 }
 
@@ -619,17 +660,69 @@ static int ramp_down(co_402_t *p, double dec, double dt)
     return 0;
 }
 
+/* Cyclic synchronous velocity / torque: the target taken over at the SYNC (or when written)
+ * is reached linearly over the interpolation time period 0x60C2 from the set-point in force;
+ * the core's speed / current loop runs on it with the position loop open. At a software
+ * position limit a set-point driving further out is refused: the axis holds the limit
+ * (bit 11) until the set-point turns back. 1: the core runs on the set-point this tick; 0:
+ * it holds the position (p->sp_m). */
+static int cyclic_step(co_drive_t *d)
+{
+    fr_axis_t *ax = d->ax;
+    co_402_t *p = &d->p;
+    const int velocity = d->mode == CO_MODE_CSV;
+    const double to = velocity ? co_402_vel_m_s(d, p->target_vel) : co_402_torque_a(d, p->target_torque);
+    if (p->cyc_new) {
+        p->cyc_new = 0;
+        p->cyc_from = p->cyc_value;
+        p->cyc_k = 0;
+    }
+    const uint32_t n = ip_ticks(d);
+    if (p->cyc_k < n) {
+        ++p->cyc_k;
+    }
+    p->cyc_value = p->cyc_k >= n ? to : p->cyc_from + (to - p->cyc_from) * ((double)p->cyc_k / (double)n);
+    const double x = ax->c.encoder_m;
+    if (p->sw_min < p->sw_max) {
+        const double a = co_402_pos_m(d, p->sw_min), b = co_402_pos_m(d, p->sw_max);
+        const double lo = a < b ? a : b, hi = a < b ? b : a;
+        const int out_lo = (x <= lo || p->cyc_hold < 0) && p->cyc_value < 0.0;
+        const int out_hi = (x >= hi || p->cyc_hold > 0) && p->cyc_value > 0.0;
+        if (out_lo || out_hi) {
+            p->cyc_hold = (int8_t)(out_lo ? -1 : 1);
+            p->sp_m = out_lo ? lo : hi;
+            p->sp_v = 0.0;
+            p->sp_valid = 1;
+            p->limit_active = 1;
+            ax->hold_m = p->sp_m;
+            return 0;
+        }
+    }
+    p->cyc_hold = 0;
+    ax->setpoint_kind = (uint8_t)(velocity ? FR_SETPOINT_SPEED : FR_SETPOINT_CURRENT);
+    ax->setpoint_speed_m_s = velocity ? p->cyc_value : 0.0;
+    ax->setpoint_current_a = velocity ? 0.0 : p->cyc_value;
+    /* a stop ramp (quick stop, disable operation, shutdown) takes over from where the axis is */
+    p->sp_m = x;
+    p->sp_v = velocity ? p->cyc_value : ax->c.v_fb_m_s;
+    p->sp_valid = 1;
+    ax->hold_m = x;
+    return 1;
+}
+
 void co_402_before_step(co_drive_t *d)
 {
     fr_axis_t *ax = d->ax;
     co_402_t *p = &d->p;
     p->limit_active = 0;
+    ax->setpoint_kind = FR_SETPOINT_POSITION; /* unless CSV / CST below says otherwise */
     if (ax->state != FR_STATE_ENABLED ||
         (d->s402 != CO_402_OPERATION_ENABLED && d->s402 != CO_402_QUICK_STOP_ACTIVE)) {
         return;
     }
     const int generated = p->stop != CO_STOP_NONE || d->mode == CO_MODE_PP || d->mode == CO_MODE_PV ||
-                          d->mode == CO_MODE_CSP || d->mode == CO_MODE_HOMING;
+                          d->mode == CO_MODE_CSP || d->mode == CO_MODE_HOMING || d->mode == CO_MODE_CSV ||
+                          d->mode == CO_MODE_CST;
     if (!generated) {
         return; /* test move / no mode: the core holds its own position */
     }
@@ -680,6 +773,10 @@ void co_402_before_step(co_drive_t *d)
         const double prev = p->sp_m;
         p->sp_m = p->csp_k >= n ? to : p->csp_from_m + (to - p->csp_from_m) * ((double)p->csp_k / (double)n);
         p->sp_v = (p->sp_m - prev) / dt;
+    } else if ((d->mode == CO_MODE_CSV || d->mode == CO_MODE_CST) && p->cyc_valid) {
+        if (cyclic_step(d)) {
+            return; /* the speed / current loop runs on the set-point; hold_m follows the axis */
+        }
     }
     if (p->sw_min < p->sw_max && d->mode != CO_MODE_HOMING) { /* software position limits */
         const double a = co_402_pos_m(d, p->sw_min), b = co_402_pos_m(d, p->sw_max);

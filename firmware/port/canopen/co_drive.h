@@ -20,8 +20,9 @@
  *                  the port's store_params callback writes the set to non-volatile storage;
  *                  NMT reset node (and the next start) boots with what was stored
  *   CiA 402        controlword 0x6040, statusword 0x6041, modes 0x6060/0x6061
- *                  (8 cyclic synchronous position, -16 feedrig test move), 0x607A, 0x6064,
- *                  0x606C, 0x6078, 0x6065, gains 0x60F6/0x60F9/0x60FB
+ *                  (1 pp, 3 pv, 6 homing, 8 / 9 / 10 cyclic synchronous position / velocity /
+ *                  torque, -16 feedrig test move), 0x607A, 0x60FF, 0x6071, 0x6064, 0x606C, 0x6077,
+ *                  0x6078, 0x6065, gains 0x60F6/0x60F9/0x60FB (docs/cia402.md)
  *   manufacturer   0x2001..0x201D every firmware parameter, 0x2000 + id (fr_param_by_id), 0x2100
  *                  parameter transaction, 0x2101 last refusal, 0x2200 test move, 0x2300..0x2302
  *                  trace (configure, info, read-out by segmented or block upload), 0x2310/0x2320
@@ -118,6 +119,8 @@ typedef enum {
 #define CO_MODE_PV 3          /* profile velocity */
 #define CO_MODE_HOMING 6      /* homing: methods 35 and 37 (the current position) */
 #define CO_MODE_CSP 8         /* cyclic synchronous position: 0x607A every SYNC */
+#define CO_MODE_CSV 9         /* cyclic synchronous velocity: 0x60FF every SYNC, the speed loop on it */
+#define CO_MODE_CST 10        /* cyclic synchronous torque: 0x6071 every SYNC, the current loop on it */
 #define CO_MODE_TEST_MOVE (-16) /* manufacturer: the firmware's test move (0x2200), bit 4 starts it */
 
 /* Quick stop, shutdown, disable operation, halt and fault reaction option codes (0x605A..0x605E). */
@@ -158,6 +161,8 @@ typedef struct {
     int32_t target_pos;         /* 0x607A [user units] */
     int32_t target_vel;         /* 0x60FF [user units/s] */
     uint32_t rated_ma;          /* 0x6075 motor rated current [mA] */
+    int16_t target_torque;      /* 0x6071 [per mille of the rated torque = of the rated current 0x6075] */
+    uint32_t rated_torque_mn;   /* 0x6076 the motor's force at the rated current [mN] (0: not given) */
     uint8_t ip_units;           /* 0x60C2 sub 1 */
     int8_t ip_index;            /* 0x60C2 sub 2 (period = sub 1 x 10^sub 2 s) */
     int8_t homing_method;       /* 0x6098 */
@@ -181,6 +186,13 @@ typedef struct {
     uint8_t csp_new;            /* a target not yet started on */
     uint32_t csp_k;             /* ticks into the interpolation period */
     double csp_from_m;          /* the demand when the target came */
+    /* cyclic synchronous velocity / torque: the set-point given to the speed / current loop */
+    uint8_t cyc_valid;          /* a target written since OPERATION ENABLED (or since the mode) */
+    uint8_t cyc_new;            /* a target not yet started on */
+    uint32_t cyc_k;             /* ticks into the interpolation period */
+    double cyc_from;            /* the set-point when the target came [m/s or A] */
+    double cyc_value;           /* the set-point of the last tick [m/s or A] */
+    int8_t cyc_hold;            /* -1 / 1: held at the min / max software position limit */
     /* homing */
     uint8_t homed;              /* homing attained (bit 12 in homing mode) */
     /* status */

@@ -22,6 +22,10 @@ void co_402_after_step(co_drive_t *d);
 void co_402_idle_tick(co_drive_t *d);
 void co_402_fault(co_drive_t *d);
 void co_402_target_written(co_drive_t *d, int32_t target);
+/* 0x60FF / 0x6071 written (SDO, or an RPDO at reception or at the SYNC). */
+void co_402_velocity_written(co_drive_t *d, int32_t target);
+void co_402_torque_written(co_drive_t *d, int16_t target);
+double co_402_torque_a(const co_drive_t *d, int32_t permille);
 int32_t co_402_pos_user(const co_drive_t *d, double x_m);
 double co_402_pos_m(const co_drive_t *d, int32_t user);
 int32_t co_402_vel_user(const co_drive_t *d, double v_m_s);

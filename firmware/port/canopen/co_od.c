@@ -59,7 +59,9 @@ enum {
     F_SWL_MIN, F_SWL_MAX, F_POLARITY, F_MAX_PVEL, F_PVEL, F_PACC, F_PDEC, F_QSDEC,
     F_ENC_INC, F_ENC_REV, F_GEAR_M, F_GEAR_S, F_FEED, F_FEED_REV, F_HOMING_METHOD, F_IP_UNITS, F_IP_INDEX,
     /* manufacturer: the SI values beside the CiA 402 ones (0x2500) */
-    F_SI_POS, F_SI_VEL, F_SI_CUR, F_SI_DEMAND, F_SI_TARGET
+    F_SI_POS, F_SI_VEL, F_SI_CUR, F_SI_DEMAND, F_SI_TARGET,
+    /* CiA 402: cyclic synchronous torque */
+    F_TARGET_TQ, F_TQ_DEMAND, F_RATED_TQ, F_TQ_ACTUAL
 };
 
 #define U8 CO_T_UNSIGNED8
@@ -451,7 +453,11 @@ static const co_od_entry_t kTable[] = {
     FLD(0x606C, 0, VAR, I32, RO, P, F_VEL_ACTUAL, "Velocity actual value", "Velocity actual value", I32MIN, I32MAX, 0, "user units/s"),
     FLD(0x606D, 0, VAR, U16, RW, 0, F_VEL_WIN, "Velocity window", "Velocity window", 0, 65535, 100, "user units/s"),
     FLD(0x606E, 0, VAR, U16, RW, 0, F_VEL_WIN_T, "Velocity window time", "Velocity window time", 0, 65535, 0, "ms"),
+    FLD(0x6071, 0, VAR, I16, RW, P, F_TARGET_TQ, "Target torque", "Target torque", -32768, 32767, 0, "per mille of rated torque"),
+    FLD(0x6074, 0, VAR, I16, RO, P, F_TQ_DEMAND, "Torque demand", "Torque demand", -32768, 32767, 0, "per mille of rated torque"),
     FLD(0x6075, 0, VAR, U32, RW, 0, F_RATED_I, "Motor rated current", "Motor rated current", 1, U32MAX, 10000, "mA"),
+    FLD(0x6076, 0, VAR, U32, RW, 0, F_RATED_TQ, "Motor rated torque", "Motor rated torque", 0, U32MAX, 0, "mN (a linear motor: the force at the rated current; 0 not given)"),
+    FLD(0x6077, 0, VAR, I16, RO, P, F_TQ_ACTUAL, "Torque actual value", "Torque actual value", -32768, 32767, 0, "per mille of rated torque"),
     FLD(0x6078, 0, VAR, I16, RO, P, F_CUR_ACTUAL, "Current actual value", "Current actual value", -32768, 32767, 0, "per mille of rated current"),
     FLD(0x607A, 0, VAR, I32, RW, P, F_TARGET, "Target position", "Target position", I32MIN, I32MAX, 0, "user units"),
     FLD(0x607C, 0, VAR, I32, RW, 0, F_HOME_OFF, "Home offset", "Home offset", I32MIN, I32MAX, 0, "user units"),
@@ -487,7 +493,7 @@ static const co_od_entry_t kTable[] = {
     S0(0x60FB, REC, "Position control parameter set", 1),
     PRM(0x60FB, 1, REC, R64, FR_P_KP, "Position control parameter set", "Position regulator gain (kp)"),
     FLD(0x60FF, 0, VAR, I32, RW, P, F_TARGET_VEL, "Target velocity", "Target velocity", I32MIN, I32MAX, 0, "user units/s"),
-    CV(0x6502, U32, "Supported drive modes", (double)0x000100A5u /* pp, pv, homing, csp; bit 16 feedrig test move */),
+    CV(0x6502, U32, "Supported drive modes", (double)0x000103A5u /* pp, pv, homing, csp, csv, cst; bit 16 feedrig test move */),
 };
 
 const co_od_entry_t *co_od_table(uint32_t *count)
@@ -591,7 +597,11 @@ static void field_value(const co_drive_t *d, uint16_t f, int64_t *iv, double *rv
     case F_MODE_DISPLAY: *iv = d->mode; break;
     case F_POS_ACTUAL: *iv = co_402_pos_user(d, ax->c.encoder_m); break;
     case F_VEL_ACTUAL: *iv = co_402_vel_user(d, ax->c.v_fb_m_s); break;
-    case F_CUR_ACTUAL: *iv = co_402_current_permille(d, ax->c.i_meas_a); break;
+    case F_CUR_ACTUAL:
+    case F_TQ_ACTUAL: *iv = co_402_current_permille(d, ax->c.i_meas_a); break; /* force ~ current */
+    case F_TQ_DEMAND: *iv = co_402_current_permille(d, ax->c.i_cmd_a); break;
+    case F_TARGET_TQ: *iv = d->p.target_torque; break;
+    case F_RATED_TQ: *iv = d->p.rated_torque_mn; break;
     case F_TARGET: *iv = d->p.target_pos; break;
     case F_POS_DEMAND: *iv = co_402_pos_user(d, ax->c.ref_m); break;
     case F_POS_INTERNAL: *iv = co_402_pos_increments(d, ax->c.encoder_m); break;
@@ -1048,7 +1058,9 @@ static uint32_t write_field(co_drive_t *d, const co_od_entry_t *e, int64_t iv, d
         co_402_target_written(d, u);
         return 0;
     }
-    case F_TARGET_VEL: d->p.target_vel = (int32_t)iv; return 0;
+    case F_TARGET_VEL: co_402_velocity_written(d, (int32_t)iv); return 0;
+    case F_TARGET_TQ: co_402_torque_written(d, (int16_t)iv); return 0;
+    case F_RATED_TQ: d->p.rated_torque_mn = (uint32_t)iv; return 0;
     case F_QS_OPT:
         if (iv == 3 || iv == 4) { /* current / voltage limit: not implemented */
             return refuse(d, CO_ABORT_VALUE, FR_E_RANGE, 0, (double)iv);
