@@ -729,3 +729,51 @@ TEST_CASE("divergence guard: a diverging loop faults with every limit off; the b
         }
     }
 }
+
+TEST_CASE("a port's speed or current set-point opens the outer loops while ENABLED", "[axis][setpoint]") {
+    Loop l;
+    REQUIRE(fr_axis_enable(l.ax.get()) == FR_OK);
+    l.ticks(10);
+    REQUIRE(l.ax->state == FR_STATE_ENABLED);
+    // speed: the speed loop follows 50 mm/s, the position reference follows the encoder
+    l.ax->setpoint_kind = FR_SETPOINT_SPEED;
+    l.ax->setpoint_speed_m_s = 0.05;
+    l.ticks(4000);  // 0.2 s
+    CHECK(l.ax->c.v_cmd_m_s == 0.05);
+    CHECK(l.ax->c.v_fb_m_s == Approx(0.05).margin(5e-4));
+    CHECK(l.ax->c.ref_m == l.ax->c.encoder_m);
+    CHECK(l.ax->hold_m == l.ax->c.encoder_m);
+    CHECK(l.ax->c.pos_err_m == 0.0);
+    CHECK(l.ax->faults == 0u);  // no following error although the axis travelled ~1 cm
+    CHECK(l.ax->c.encoder_m > 0.009);
+    // clamped at the speed limit
+    l.ax->setpoint_speed_m_s = 1.0e3;
+    l.tick();
+    CHECK(l.ax->c.v_cmd_m_s == l.ax->params.v_limit_m_s);
+    CHECK((l.ax->limits & FR_LIMIT_SPEED) != 0u);
+    // current: the set-point goes to the current setpoint filters, the speed PI does not run
+    l.ax->setpoint_kind = FR_SETPOINT_CURRENT;
+    l.ax->setpoint_current_a = -0.5;
+    l.ticks(200);
+    CHECK(l.ax->c.i_sp_a == -0.5);
+    CHECK(l.ax->c.i_cmd_a == Approx(-0.5));
+    CHECK(l.ax->c.i_meas_a == Approx(-0.5).margin(0.02));
+    CHECK(l.ax->c.speed_pi.integ == -0.5);  // a change back to speed starts from the current in force
+    // back to position: it holds where the axis is now
+    l.ax->setpoint_kind = FR_SETPOINT_POSITION;
+    const double here = l.ax->hold_m;
+    l.ticks(4000);
+    CHECK(l.ax->hold_m == here);
+    CHECK(l.ax->c.encoder_m == Approx(here).margin(5e-4));
+    // a test move ignores the kind: RUNNING follows the move's reference
+    l.ax->setpoint_kind = FR_SETPOINT_SPEED;
+    l.ax->setpoint_speed_m_s = 0.3;
+    fr_move_t m{};
+    m.kind = FR_MOVE_STEP;
+    m.amplitude_m = 0.001;
+    m.duration_s = 0.05;
+    REQUIRE(fr_axis_start_move(l.ax.get(), &m) == FR_OK);
+    l.ticks(500);
+    CHECK(l.ax->c.ref_m == Approx(here + 0.001));
+    CHECK(l.ax->c.v_cmd_m_s != 0.3);
+}

@@ -81,6 +81,7 @@ def _until(cond, timeout_s: float = 5.0) -> bool:  # type: ignore[no-untyped-def
 @pytest.mark.can
 def test_base_node_402_drives_the_rehearsal_drive(rig_and_master, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     lk, node, warn = rig_and_master
+    caught_up = _caught_up(node.network, lk.node_id)
     # --- as canopen's documentation shows: NMT, the PDO configuration, the state machine
     node.nmt.state = "PRE-OPERATIONAL"
     node.setup_402_state_machine()  # reads every PDO's configuration by SDO
@@ -101,6 +102,10 @@ def test_base_node_402_drives_the_rehearsal_drive(rig_and_master, tmp_path: Path
     node.controlword = 0x000F
     assert _until(lambda: not node.statusword & 0x1000)
     lk.run_ticks(5000)  # 0.25 s: 5 mm at 0.1 m/s, 1 m/s^2
+    # the master's receive thread is behind by the run's synchronous TPDOs (two per SYNC): an SDO
+    # request sent now has its answer queued behind them, which under emulation can take longer
+    # than the SDO time-out to reach the client (the unanswered read of 0x2500 seen once)
+    drained_s = caught_up()
     position = node.tpdo[3]["Position actual value"]
     assert _until(lambda: node.statusword & 0x0400), f"target not reached: 0x{node.statusword:04X}"
     assert abs(position.raw - 5000) <= 10, position.raw
@@ -165,6 +170,120 @@ def test_base_node_402_drives_the_rehearsal_drive(rig_and_master, tmp_path: Path
     assert node.state == "OPERATION ENABLED"
     node.state = "SWITCH ON DISABLED"
 
+    print(f"the master caught up with the bus {drained_s:.2f} s after the 5000-tick profile move")
+    assert not warn.records, [r.getMessage() for r in warn.records]
+
+
+def _caught_up(net, node_id: int):  # type: ignore[no-untyped-def]
+    """A wait until the master's receive thread has handled every frame the kernel queued for it
+    before now: the drive's statusword TPDO (event timer 20 ms) comes with a kernel time stamp,
+    and the socket's queue is FIFO, so one stamped later than now means the backlog is gone (a
+    lockstep run of thousands of ticks leaves the master one synchronous TPDO per SYNC behind)."""
+    last = [0.0]
+
+    def seen(_can_id: int, _data: bytearray, timestamp: float) -> None:
+        last[0] = max(last[0], timestamp)
+
+    net.subscribe(0x280 + node_id, seen)
+
+    def wait(timeout_s: float = 30.0) -> float:
+        t0 = time.time()
+        assert _until(lambda: last[0] > t0, timeout_s), "the master did not catch up with the bus"
+        return time.time() - t0
+    return wait
+
+
+@pytest.mark.can
+def test_base_node_402_cyclic_synchronous_velocity_and_torque(rig_and_master) -> None:  # type: ignore[no-untyped-def]
+    """CSV (9) and CST (10) with canopen's BaseNode402: the master configures its PDOs in
+    PRE-OPERATIONAL as CiA 301 says (RPDO4 synchronous with target velocity + target torque,
+    TPDO4 statusword + velocity actual + torque actual), switches the modes by op_mode and sends a
+    target before every SYNC; the axis runs at the commanded speed (read back through TPDO4),
+    the torque actual follows the target torque; no canopen warning."""
+    lk, node, warn = rig_and_master
+    net = node.network
+    caught_up = _caught_up(net, lk.node_id)
+    node.nmt.state = "PRE-OPERATIONAL"
+    node.tpdo.read()
+    node.rpdo.read()
+    rp, tp = node.rpdo[4], node.tpdo[4]
+    rp.clear()
+    rp.add_variable(0x60FF)  # target velocity, INTEGER32 user units/s
+    rp.add_variable(0x6071)  # target torque, INTEGER16 per mille of the rated torque
+    rp.trans_type = 1  # synchronous: taken over at the next SYNC
+    rp.enabled = True
+    rp.save()
+    tp.clear()
+    tp.add_variable(0x6041)
+    tp.add_variable(0x606C)
+    tp.add_variable(0x6077)  # torque actual value
+    tp.trans_type = 1
+    tp.enabled = True
+    tp.save()
+    node.setup_402_state_machine()
+    assert node.sdo[0x1603][0].raw == 2 and node.sdo[0x1A03][3].raw == 0x60770010
+    node.nmt.state = "OPERATIONAL"
+    assert _until(lambda: node.state == "SWITCH ON DISABLED")
+    node.state = "OPERATION ENABLED"
+    lk.run_ticks(20)
+    velocity = node.tpdo[4]["Velocity actual value"]
+    torque = node.tpdo[4]["Torque actual value"]
+    position = node.tpdo[3]["Position actual value"]
+    target_v, target_t = rp["Target velocity"], rp["Target torque"]
+
+    # --- cyclic synchronous velocity: 0 -> 20 mm/s over 100 SYNCs, then 2000 ticks at it
+    node.op_mode = "CYCLIC SYNCHRONOUS VELOCITY"
+    assert node.op_mode == "CYCLIC SYNCHRONOUS VELOCITY"
+    assert node.sdo[0x6061].raw == 9
+    target_t.raw = 0
+    caught_up()
+    x0 = position.raw
+    for k in range(1, 101):
+        target_v.raw = 200 * k
+        rp.transmit()
+        lk.run_ticks(1)  # SYNC: the target is taken over, the tick runs with it
+    lk.run_ticks(2000)
+    drained_s = caught_up()
+    assert node.statusword & 0x1000, f"0x{node.statusword:04X}"  # the drive follows the target velocity
+    assert abs(velocity.raw - 20000) <= 400, velocity.raw
+    # 100 ticks of the ramp (mean 10 mm/s, 5 ms: 50 um) + 2000 ticks at 20 mm/s (0.1 s: 2 mm)
+    assert abs(position.raw - x0 - 2050) <= 60, (position.raw, x0)
+    target_v.raw = 0
+    rp.transmit()
+    lk.run_ticks(2000)
+    caught_up()
+    assert abs(velocity.raw) <= 400, velocity.raw
+    x1 = position.raw
+
+    # --- cyclic synchronous torque: +100 per mille (1 A of the 10 A rated) for 10 ms, then -100
+    node.op_mode = "CYCLIC SYNCHRONOUS TORQUE"
+    assert node.op_mode == "CYCLIC SYNCHRONOUS TORQUE"
+    assert node.sdo[0x6061].raw == 10
+    target_t.raw = 100
+    rp.transmit()
+    lk.run_ticks(200)
+    caught_up()
+    assert abs(torque.raw - 100) <= 15, torque.raw
+    assert node.sdo[0x6074].raw == 100  # torque demand
+    peak = velocity.raw
+    assert peak > 20000, peak  # 94.9 N on 14.9 kg for 10 ms, less the friction
+    target_t.raw = -100
+    rp.transmit()
+    lk.run_ticks(200)
+    caught_up()
+    assert abs(torque.raw + 100) <= 15, torque.raw
+    assert abs(velocity.raw) < 0.5 * peak, (velocity.raw, peak)
+    assert position.raw > x1
+    # back to velocity 0 in CSV, then off
+    node.op_mode = "CYCLIC SYNCHRONOUS VELOCITY"
+    target_v.raw, target_t.raw = 0, 0
+    rp.transmit()
+    lk.run_ticks(500)
+    caught_up()
+    assert abs(velocity.raw) <= 400, velocity.raw
+    node.state = "SWITCH ON DISABLED"
+    assert node.state == "SWITCH ON DISABLED"
+    print(f"the master caught up with the bus {drained_s:.2f} s after a 2000-tick run")
     assert not warn.records, [r.getMessage() for r in warn.records]
 
 
