@@ -9,6 +9,14 @@
 #                        at run time (../share/feedrig/rigs beside their bin/ and lib/)
 #   bin/                 feedrig-fw, feedrig-plant (component lcm), feedrig-can-fw,
 #                        feedrig-can-plant (component can)
+#   share/feedrig/canopen/, can/, modelica/  the drive's EDS, the bus's DBCs, the Modelica models
+#   share/feedrig/lcm_types/  the *.lcm types, their Python binding (python/feedrig/) and,
+#                        where a JDK was found, the Java one (feedrig_lcmtypes.jar, for lcm-spy)
+# The wheel (pip install ., pyproject.toml: scikit-build-core, SKBUILD set) is this same
+# install with the directories under feedrig/ inside site-packages (feedrig/bin, feedrig/lib,
+# feedrig/share, feedrig/include: CMAKE_INSTALL_*DIR from pyproject.toml), the programs'
+# RUNPATH relative ($ORIGIN: liblcm from the lcm wheel's site-packages/lib), and the Python
+# module feedrig/_native (host/native/CMakeLists.txt).
 include(CMakePackageConfigHelpers)
 
 set(FEEDRIG_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/feedrig)
@@ -29,6 +37,13 @@ install(FILES
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/firmware/include/feedrig/
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/feedrig COMPONENT firmware FILES_MATCHING PATTERN "*.h")
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/sim/rigs/ DESTINATION ${FEEDRIG_INSTALL_RIGDIR} COMPONENT plant)
+# the files the host and the field's tools read (feedrig.resources finds them in a wheel)
+install(FILES ${PROJECT_SOURCE_DIR}/firmware/port/canopen/feedrig-drive.eds
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/canopen COMPONENT plant)
+install(FILES ${PROJECT_SOURCE_DIR}/transport/can/feedrig.dbc ${PROJECT_SOURCE_DIR}/transport/can/feedrig-classic.dbc
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/can COMPONENT plant)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/sim/modelica/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/modelica
+  COMPONENT plant FILES_MATCHING PATTERN "*.mo")
 
 # The programs: RUNPATH to the shared libraries they were linked with that are not
 # on the system's path (liblcm from its wheel).
@@ -50,9 +65,19 @@ if(FEEDRIG_LCM AND TARGET lcm)  # liblcm from where it was found (the PyPI wheel
     endif()
   endforeach()
 endif()
-foreach(p ${_programs})
-  set_target_properties(${p} PROPERTIES INSTALL_RPATH "${_rpath}" INSTALL_RPATH_USE_LINK_PATH TRUE)
-endforeach()
+if(SKBUILD)
+  # a wheel: nothing of the build machine's paths; liblcm is site-packages/lib/liblcm.so.1 (the
+  # lcm wheel, a dependency of feedrig's), relative to the programs' feedrig/bin/
+  file(RELATIVE_PATH _rel "/${CMAKE_INSTALL_BINDIR}" "/lib")
+  foreach(p ${_programs})
+    set_target_properties(${p} PROPERTIES INSTALL_RPATH "$ORIGIN/${_rel};$ORIGIN/../${CMAKE_INSTALL_LIBDIR}"
+                          INSTALL_RPATH_USE_LINK_PATH FALSE)
+  endforeach()
+else()
+  foreach(p ${_programs})
+    set_target_properties(${p} PROPERTIES INSTALL_RPATH "${_rpath}" INSTALL_RPATH_USE_LINK_PATH TRUE)
+  endforeach()
+endif()
 if(_programs)
   install(TARGETS ${_programs} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT programs)
 endif()
@@ -69,6 +94,12 @@ if(FEEDRIG_LCM)
           COMPONENT lcm FILES_MATCHING PATTERN "*.h")
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/lcm_types/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types
           COMPONENT lcm FILES_MATCHING PATTERN "*.lcm")
+  install(DIRECTORY ${PROJECT_BINARY_DIR}/lcm_types/python/feedrig/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types/python/feedrig
+          COMPONENT lcm FILES_MATCHING PATTERN "*.py")
+  if(TARGET feedrig_lcmtypes_java)
+    include(UseJava)
+    install_jar(feedrig_lcmtypes_java DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types COMPONENT lcm)
+  endif()
   install(EXPORT feedrigLcmTargets NAMESPACE feedrig:: DESTINATION ${FEEDRIG_INSTALL_CMAKEDIR} COMPONENT lcm)
 endif()
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/feedrigConfig.cmake.in

@@ -58,3 +58,32 @@ target_include_directories(feedrig_lcmtypes_c PUBLIC $<BUILD_INTERFACE:${_gen}/c
 target_link_libraries(feedrig_lcmtypes_c PUBLIC lcm)
 target_compile_options(feedrig_lcmtypes_c PUBLIC -fno-strict-aliasing)
 add_dependencies(feedrig_lcmtypes_c feedrig_lcmtypes_gen)
+
+# Java, for lcm-spy (docs/field-tools.md): feedrig_lcmtypes.jar, built where a JDK and the lcm
+# wheel's lcm.jar (the imported target lcm-java) are found; skipped quietly elsewhere.
+option(FEEDRIG_LCM_JAVA "Build the Java binding of the LCM types (feedrig_lcmtypes.jar, for lcm-spy) where a JDK is found" ON)
+if(FEEDRIG_LCM_JAVA AND TARGET lcm-java)
+  find_package(Java 1.8 COMPONENTS Development QUIET)
+  get_target_property(_lcm_jar lcm-java JAR_FILE)
+  if(Java_FOUND AND _lcm_jar AND EXISTS "${_lcm_jar}")
+    include(UseJava)
+    set(_java_sources)
+    foreach(f ${FEEDRIG_LCM_FILES})
+      get_filename_component(t ${f} NAME_WE)
+      list(APPEND _java_sources ${_gen}/java/feedrig/${t}.java)
+    endforeach()
+    add_custom_command(
+      OUTPUT ${_java_sources}
+      COMMAND ${CMAKE_COMMAND} -E rm -rf ${_gen}/java
+      COMMAND ${CMAKE_COMMAND} -E make_directory ${_gen}/java
+      COMMAND $<TARGET_FILE:lcm-gen> --java --jpath ${_gen}/java ${FEEDRIG_LCM_FILES}
+      DEPENDS ${FEEDRIG_LCM_FILES}
+      COMMENT "lcm-gen: Java binding of lcm_types/*.lcm (for lcm-spy)"
+      VERBATIM)
+    add_jar(feedrig_lcmtypes_java SOURCES ${_java_sources} INCLUDE_JARS "${_lcm_jar}"
+            OUTPUT_NAME feedrig_lcmtypes)
+    set(FEEDRIG_LCM_JAR "${_lcm_jar}" CACHE INTERNAL "lcm.jar of the lcm wheel (lcm-spy's classpath)")
+  else()
+    message(STATUS "feedrig: no JDK or no lcm.jar: the Java LCM types (lcm-spy) are not built")
+  endif()
+endif()

@@ -26,6 +26,7 @@ DEBIAN_PACKAGES=(
   valgrind iproute2
   clang libclang-rt-14-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+  ccache
 )
 
 say() { printf 'setup: %s\n' "$*" >&2; }
@@ -73,9 +74,15 @@ fi
 # Native build (CMake is the build of record; this only drives it).
 lcm_dir=$(.venv/bin/python -c 'import lcm, pathlib; print(pathlib.Path(lcm.__file__).parent.parent / "lib" / "lcm" / "cmake")')
 pybind_dir=$(.venv/bin/python -c 'import pybind11; print(pybind11.get_cmake_dir())')
+# ccache (when installed): the wheel's build tree (build-wheel/, tests/host/test_wheel.py) then
+# takes these objects instead of compiling them again (the same compile lines at the same depth).
+launcher=()
+if command -v ccache >/dev/null && [[ -z ${CMAKE_CXX_COMPILER_LAUNCHER:-} ]]; then
+  launcher=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+fi
 if [[ ! -f $build_dir/build.ninja ]]; then
   say "configuring the native build in $build_dir"
-  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" \
     -DPython_EXECUTABLE="$top/.venv/bin/python" \
     -Dlcm_DIR="$lcm_dir" -Dpybind11_DIR="$pybind_dir" \
     -DFEEDRIG_TESTS=ON -DFEEDRIG_SANITIZERS=ON -DFEEDRIG_BENCH=ON >/dev/null

@@ -27,6 +27,7 @@ refuse it (exit 2).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import math
@@ -34,7 +35,7 @@ import os
 import pkgutil
 import sys
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from feedrig.rig import FeedrigError, LinkError, ParamRefused, Rig, RigFileError, TraceError, DriveError
 
@@ -166,8 +167,8 @@ def float_option(name: str, lo: float | None = None, hi: float | None = None, *,
 
 
 #: options that name an output directory / file (checked by main() before anything runs)
-OUTPUT_DIR_OPTIONS = ("out",)
-OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export", "nyquist", "csv_out")
+OUTPUT_DIR_OPTIONS = ("out", "run_dir")
+OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export", "nyquist", "csv_out", "record")
 
 
 def _probe_dir(d: Path) -> str | None:
@@ -349,7 +350,13 @@ def add_common(p: argparse.ArgumentParser, *, pair: bool = True) -> None:
                    help=f"seed for noise and optimisers, 0..{SEED_MAX} (default 0)")
     g.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     g.add_argument("--out", default=None, metavar="DIR", help="write results into DIR")
+    g.add_argument("--run-dir", default=None, metavar="DIR",
+                   help="where `feedrig rig up` keeps its state files and the pair's logs (default "
+                        "$FEEDRIG_RUN_DIR, else $XDG_STATE_HOME/feedrig, i.e. ~/.local/state/feedrig)")
     if pair:
+        g.add_argument("--record", default=None, metavar="FILE",
+                       help="--link lcm: record the drive link's messages into FILE, an LCM event log "
+                            "(lcm-logger's format; read back with `feedrig replay FILE`)")
         g.add_argument("--attach", action="store_true",
                        help="--link lcm or can: use the pair `feedrig rig up` started instead of starting one "
                             "(its rig and payload)")
@@ -365,6 +372,13 @@ def _check_pair_options(args: argparse.Namespace) -> None:
     find the running pair (exit 2 when none is) and take its rig and payload."""
     if not hasattr(args, "attach"):
         return  # `feedrig rig`: options of its own
+    if getattr(args, "record", None) is not None:
+        if args.command not in ("step", "sine"):
+            raise UsageError(f"--record: `feedrig {args.command}` does not record (step and sine do, "
+                             "on --link lcm)")
+        if args.link != "lcm":
+            raise UsageError(f"--record: records the LCM drive link (--link lcm), not --link {args.link} "
+                             "(a CAN bus: candump -L, docs/field-tools.md)")
     given = [o for o, v in (("--attach", args.attach), ("--prefix", args.prefix), ("--can-if", args.can_if))
              if v not in (None, False)]
     if not given:
@@ -491,6 +505,8 @@ def rig_from_args(args: argparse.Namespace) -> Rig:
                     "plant_node": int(att["plant_node"] or 2)}
     elif getattr(args, "prefix", None) is not None:
         opts = {"prefix": args.prefix}
+    if getattr(args, "record", None) is not None:
+        opts["record"] = args.record
     elif getattr(args, "can_if", None) is not None:
         opts = {"can_if": args.can_if}
     return open_rig(args.rig, link=args.link, seed=args.seed, payload_kg=args.load_kg, **opts)
@@ -518,6 +534,23 @@ def build_parser() -> argparse.ArgumentParser:
         if hasattr(mod, "add_parser"):
             mod.add_parser(sub)
     return parser
+
+
+@contextlib.contextmanager
+def _run_dir_env(run_dir: str | None) -> Iterator[None]:
+    """--run-dir DIR: $FEEDRIG_RUN_DIR for the command and the processes it starts (put back after)."""
+    if run_dir is None:
+        yield
+        return
+    old = os.environ.get("FEEDRIG_RUN_DIR")
+    os.environ["FEEDRIG_RUN_DIR"] = str(Path(run_dir).absolute())
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("FEEDRIG_RUN_DIR", None)
+        else:
+            os.environ["FEEDRIG_RUN_DIR"] = old
 
 
 def _raise_interrupted(signum: int, frame: Any) -> None:
@@ -553,9 +586,10 @@ def _main(argv: list[str], want_json: bool) -> int:
         args._argv = list(argv)  # the run record's command line (and `tune --resume`)
         _check_rig_name(args)
         check_output_paths(args)
-        _check_pair_options(args)
-        _check_bus_free(args)
-        return int(args.func(args))
+        with _run_dir_env(getattr(args, "run_dir", None)):
+            _check_pair_options(args)
+            _check_bus_free(args)
+            return int(args.func(args))
     except (UsageError, RigFileError, ParamRefused, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         if want_json:

@@ -71,7 +71,9 @@ POINTS: tuple[str, ...] = ("motor", "encoder", "mirror", "payload", "guide")
 
 def modelica_dir() -> Path:
     """The folder of the committed reference models (``sim/modelica``)."""
-    return Path(__file__).resolve().parents[2] / "sim" / "modelica"
+    from feedrig import resources
+
+    return resources.modelica_dir()
 
 
 # ---- data from the rig ------------------------------------------------------------
@@ -201,7 +203,9 @@ def _unsupported(t: Mapping[str, Any], drive: Mapping[str, float]) -> list[str]:
 
 
 def _display_path(path: Path) -> str:
-    root = Path(__file__).resolve().parents[2]
+    from feedrig import resources
+
+    root = resources.checkout_root() or resources.share_dir()
     try:
         return path.resolve().relative_to(root).as_posix()
     except ValueError:

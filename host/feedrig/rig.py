@@ -288,10 +288,9 @@ class Link(Protocol):
 
 def rig_dir() -> Path:
     """Where the shipped rig files are (FEEDRIG_RIG_DIR overrides)."""
-    env = os.environ.get("FEEDRIG_RIG_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2] / "sim" / "rigs"
+    from feedrig import resources
+
+    return resources.rig_dir()
 
 
 def list_rigs() -> list[str]:

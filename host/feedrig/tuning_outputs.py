@@ -15,6 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from feedrig import resources
 from feedrig.optim import GenerationRecord, Gains, TuneResult
 from feedrig.optim.space import GENE_NAMES
 
@@ -48,7 +49,7 @@ DCF_OBJECTS: dict[str, tuple[int, int, str, str]] = {
 }
 
 #: the drive's EDS (generated from its object dictionary), the base of the full DCF
-DRIVE_EDS_PATH = Path(__file__).resolve().parents[2] / "firmware" / "port" / "canopen" / "feedrig-drive.eds"
+DRIVE_EDS_PATH = resources.eds_path()
 
 #: the bit rates CiA 306 names in [DeviceComissioning] Baudrate [kbit/s]
 DCF_BAUD_KBIT = (10, 20, 50, 125, 250, 500, 800, 1000)

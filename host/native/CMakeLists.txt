@@ -7,6 +7,11 @@ if(FEEDRIG_NATIVE_SOURCES)
   target_link_libraries(_native PRIVATE feedrig_linked)
   feedrig_cxx_warnings(_native)
   feedrig_tick_lto_link(_native)  # pybind11 links it with LTO already; see cmake/FeedrigTickLto.cmake
-  # placed inside the package so `import feedrig._native` works from the checkout
-  set_target_properties(_native PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/host/feedrig)
+  if(SKBUILD)
+    # the wheel (pip install ., scikit-build-core): installed into the package
+    install(TARGETS _native LIBRARY DESTINATION feedrig COMPONENT python)
+  else()
+    # placed inside the package so `import feedrig._native` works from the checkout
+    set_target_properties(_native PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/host/feedrig)
+  endif()
 endif()

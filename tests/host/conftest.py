@@ -16,6 +16,7 @@ def pytest_configure(config: pytest.Config) -> None:
         ("lcm", "tests over the LCM link (firmware and simulator processes)"),
         ("can", "tests over the CAN link"),
         ("slow", "tests that take more than a few seconds"),
+        ("wheel", "the distribution: builds the wheel, installs it into a temporary venv outside the checkout"),
     ):
         config.addinivalue_line("markers", f"{name}: {doc}")
 

@@ -36,6 +36,7 @@ BASE: dict[str, list[str]] = {
     "frf": ["frf", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "gains": ["gains", "push", "--gains", "non_optimized", "--rig", "paper-rigid"],
+    "replay": ["replay", "{file}"],
 }
 
 
@@ -133,10 +134,23 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     "gains": [("--gains", ["--gains", "nan,1,1,1,1"]), ("--gains", ["--gains", "/nonexistent_dir/g.json"]),
               ("--gains", ["--gains", "{file}"]), ("--to", ["--to", "x.json"]), ("--dcf", ["--dcf", "x.dcf"]),
               ("--attach", ["--attach"]), ("--link", ["--link", "bogus"])],
+    "replay": [("--run", ["--run", v]) for v in ("0", "-1", "1.5", "abc")]
+    + [("--trace-out", ["--trace-out", "/nonexistent_dir/x.csv"]), ("--trace-out", ["--trace-out", "{dir}"]),
+       ("replay", [])],  # BASE's {file} is no recording: replay: ...
 }
 for _cmd in CASES:
-    if _cmd != "joint-id":  # joint-id has no --seed / --rig of the common options
+    if _cmd not in ("joint-id", "replay"):  # no --seed / --rig of the common options
         CASES[_cmd] = CASES[_cmd] + _common(_cmd)
+# --run-dir (every command with the common options) and --record (step and sine, --link lcm)
+for _cmd in ("step", "sine", "rig", "tune"):
+    CASES[_cmd] = CASES[_cmd] + [("--run-dir", ["--run-dir", "/proc/feedrig-x"]),
+                                 ("--run-dir", ["--run-dir", "{file}"])]
+for _cmd in ("step", "sine"):
+    CASES[_cmd] = CASES[_cmd] + [("--record", ["--record", "/nonexistent_dir/r.lcmlog", "--link", "lcm"]),
+                                 ("--record", ["--record", "{dir}", "--link", "lcm"]),
+                                 ("--record", ["--record", "r.lcmlog"]),  # --link linked
+                                 ("--record", ["--record", "r.lcmlog", "--link", "can"])]
+CASES["tune"] = CASES["tune"] + [("--record", ["--record", "r.lcmlog"])]
 
 _PARSER = build_parser()
 
@@ -181,8 +195,9 @@ def test_bad_argument_exits_2_naming_the_option(cmd: str, opt: str, bad: list[st
     (no_rig / "a-file").write_text("x\n")
     (no_rig / "a-dir").mkdir()
     bad = [b.replace("{file}", str(no_rig / "a-file")).replace("{dir}", str(no_rig / "a-dir")) for b in bad]
+    base = [b.replace("{file}", str(no_rig / "a-file")) for b in BASE[cmd]]
     before = _listing(no_rig.parent)
-    rc = main([*BASE[cmd], *bad])
+    rc = main([*base, *bad])
     out, err = capsys.readouterr()
     assert rc == 2, (out, err)
     assert "Traceback" not in err

@@ -40,14 +40,15 @@ from typing import IO, Any, Sequence
 
 import numpy as np
 
+from feedrig import resources
 from feedrig.links import procs
 from feedrig.rig import LinkError
 
 __all__ = ["CanLink", "EDS_PATH", "DBC_PATH", "DBC_CLASSIC_PATH", "CAN_MODES", "abort_text", "emcy_text",
            "can_available"]
 
-EDS_PATH = Path(__file__).resolve().parents[3] / "firmware" / "port" / "canopen" / "feedrig-drive.eds"
-DBC_PATH = Path(__file__).resolve().parents[3] / "transport" / "can" / "feedrig.dbc"
+EDS_PATH = resources.eds_path()
+DBC_PATH = resources.dbc_path()
 #: the segment frames of a classic bus (--can-mode classic)
 DBC_CLASSIC_PATH = DBC_PATH.with_name("feedrig-classic.dbc")
 CAN_MODES = ("fd", "classic")
@@ -134,7 +135,7 @@ def _num(v: float) -> str:
 
 def program(name: str) -> Path:
     """feedrig-fw / feedrig-plant of the build: the same programs as the LCM link, run with --link can."""
-    p = procs.build_dir() / procs._PROGRAMS[name]
+    p = resources.program_path(name)
     if not os.access(p, os.X_OK):
         raise LinkError(f"can: {name} --link can is not built (expected {p}); run `make setup`")
     return p

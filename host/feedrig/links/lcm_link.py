@@ -72,7 +72,9 @@ def load_types() -> ModuleType:
     mod = sys.modules.get(_TYPES_PACKAGE)
     if mod is not None:
         return mod
-    pkg = procs.build_dir() / "lcm_types" / "python" / "feedrig"
+    from feedrig import resources
+
+    pkg = resources.lcm_python_types_dir()
     init = pkg / "__init__.py"
     if not init.is_file():
         raise LinkError(f"lcm: the generated LCM message types are missing (expected {init}); "
@@ -202,6 +204,8 @@ class LcmLink:
       a tick; the simulator control (reset_plant, run_ticks, plant_status) works, and every
       drive-link call raises a LinkError saying that the drive is a minimal one. Attaching to a
       pair `feedrig rig up --firmware` started does the same.
+    - ``record``: write every drive-link message on the prefix, both ways, into this LCM
+      event log (the lcm-logger format; :mod:`feedrig.recording`, ``feedrig replay``).
     """
 
     name = "lcm"
@@ -214,7 +218,8 @@ class LcmLink:
                  startup_timeout_s: float = 20.0, log_dir: str | os.PathLike[str] | None = None,
                  check: bool = True, rt_priority: int = 0,
                  drive_params: str | os.PathLike[str] | None = None, firmware: str | None = None,
-                 feedback_timeout_ms: float | None = None, rt: RealtimeOptions | None = None) -> None:
+                 feedback_timeout_ms: float | None = None, rt: RealtimeOptions | None = None,
+                 record: str | os.PathLike[str] | None = None) -> None:
         if not (np.isfinite(timeout_s) and timeout_s > 0):
             raise ValueError(f"timeout_s must be finite and > 0 (got {timeout_s!r})")
         self.rig_path = Path(rig_path)
@@ -252,6 +257,11 @@ class LcmLink:
         self.events: list[dict[str, Any]] = []  # unsolicited drive status / refusals of undecodable input
         self.decode_errors = 0
         self._lc = _open_lcm(self.url)
+        self._recorder: Any = None
+        if record is not None:  # every drive-link message on the prefix, both ways (feedrig.recording)
+            from feedrig.recording import LcmRecorder
+
+            self._recorder = LcmRecorder(self._lc, self.prefix, record)
         p = self.prefix
         self._reply_types: dict[str, Any] = {
             p + "PARAM_ACK": self._t.lcmt_param_ack, p + "PARAM_VALUES": self._t.lcmt_param_values,
@@ -690,6 +700,8 @@ class LcmLink:
             return {}
         self._closed = True
         out: dict[str, str] = {}
+        if getattr(self, "_recorder", None) is not None:
+            self._recorder.close()
         for s in getattr(self, "_subs", []):
             try:
                 self._lc.unsubscribe(s)

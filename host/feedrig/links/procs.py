@@ -6,14 +6,16 @@ its exit status, never left a zombie) and stops them (SIGTERM, then SIGKILL).
 Each child gets ``PR_SET_PDEATHSIG`` = SIGTERM, so it does not outlive the
 process that started it.
 
-Paths: the build tree is ``$FEEDRIG_BUILD_DIR`` (relative to the repository
-when relative) or ``<repo>/build`` — the same rule as ``scripts/setup.sh``.
+Paths (:mod:`feedrig.resources`): the build tree is ``$FEEDRIG_BUILD_DIR`` (relative
+to the repository when relative) or ``<repo>/build`` — the same rule as
+``scripts/setup.sh`` — or, installed from the wheel, the package's ``bin/``.
 The drive (``feedrig-fw``) never reads the rig file: it gets its own parameter
 file (``--params``, docs/drive-params.md), which :func:`derive_drive_params`
 writes from the rig's ``[drive]`` section before the pair starts (a pair's own
 temporary file, removed when it stops, unless ``drive_params`` names one to keep).
 State files of ``feedrig rig up`` live in the run directory,
-``$FEEDRIG_RUN_DIR`` or ``<repo>/runs`` (falling back to
+``$FEEDRIG_RUN_DIR`` (``feedrig --run-dir DIR``) or a per-user folder,
+``$XDG_STATE_HOME/feedrig`` (``~/.local/state/feedrig``; falling back to
 ``$XDG_RUNTIME_DIR/feedrig`` or ``/tmp/feedrig-<uid>`` when that is not writable).
 """
 
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Sequence
 
+from feedrig import resources
 from feedrig.rig import LinkError
 
 __all__ = [
@@ -87,10 +90,7 @@ def foreign_firmware_argv(cmd: str) -> list[str]:
     return argv
 
 
-_PROGRAMS = {
-    "feedrig-fw": Path("firmware/port/linux/feedrig-fw"),
-    "feedrig-plant": Path("sim/port/feedrig-plant"),
-}
+_PROGRAMS = {k: v for k, v in resources.PROGRAMS.items() if k in ("feedrig-fw", "feedrig-plant")}
 
 
 def derive_drive_params(rig_path: Path, out: Path) -> None:
@@ -126,39 +126,32 @@ def prepare_drive_params(rig_path: Path, path: Path, owned: bool) -> None:
 
 
 def repo_root() -> Path:
-    return Path(__file__).resolve().parents[3]
+    """The checkout (an installed package: the package folder; feedrig.resources)."""
+    return resources.checkout_root() or resources.PACKAGE_DIR
 
 
 def build_dir() -> Path:
-    env = os.environ.get("FEEDRIG_BUILD_DIR")
-    p = Path(env) if env else Path("build")
-    return p if p.is_absolute() else repo_root() / p
+    """The build tree of the programs (feedrig.resources.build_dir; an installed package
+    without $FEEDRIG_BUILD_DIR: the package folder, whose bin/ has them)."""
+    return resources.build_dir() or resources.PACKAGE_DIR
 
 
 def program(name: str) -> Path:
-    """The path of feedrig-fw or feedrig-plant in the build tree (LinkError if not built)."""
-    p = build_dir() / _PROGRAMS[name]
+    """The path of feedrig-fw or feedrig-plant, built or installed (LinkError if missing)."""
+    p = resources.program_path(name)
     if not os.access(p, os.X_OK):
-        raise LinkError(f"lcm: {name} is not built (expected {p}); run `make setup` "
-                        "(or set FEEDRIG_BUILD_DIR to the build tree)")
+        how = ("run `make setup` (or set FEEDRIG_BUILD_DIR to the build tree)" if resources.build_dir() is not None
+               else "a broken install: reinstall the feedrig wheel")
+        raise LinkError(f"lcm: {name} is not built (expected {p}); {how}")
     return p
 
 
 def run_dir() -> Path:
-    env = os.environ.get("FEEDRIG_RUN_DIR")
-    cands = [Path(env)] if env else [repo_root() / "runs"]
-    xdg = os.environ.get("XDG_RUNTIME_DIR")
-    if xdg:
-        cands.append(Path(xdg) / "feedrig")
-    cands.append(Path(tempfile.gettempdir()) / f"feedrig-{os.getuid()}")
-    for c in cands:
-        try:
-            c.mkdir(parents=True, exist_ok=True)
-            if os.access(c, os.W_OK):
-                return c
-        except OSError:
-            continue
-    raise LinkError(f"lcm: no writable run directory among {', '.join(map(str, cands))}")
+    """Where `feedrig rig up` keeps its state files and logs: feedrig.resources.run_dir."""
+    try:
+        return resources.run_dir()
+    except OSError as e:
+        raise LinkError(f"lcm: {e}") from None
 
 
 def state_path(prefix: str, link: str = "lcm") -> Path:
