@@ -5,7 +5,7 @@
 #   scripts/test.sh                 everything (what `make test` and CI run)
 #   scripts/test.sh ctest [-L sim]  only CTest, extra arguments go to ctest
 #   scripts/test.sh pytest [-m unit] only pytest, extra arguments go to pytest
-# Groups: CTest labels firmware, sanitize, sim, canopen, fuzz, target, capi, examples, subproject; pytest markers unit, rig, lcm, can, slow.
+# Groups: CTest labels firmware, sanitize, sim, canopen, fuzz, target, capi, examples, subproject; pytest markers unit, rig, lcm, can, slow, wheel (builds the wheel into build-wheel/, runs it from a new venv).
 set -euo pipefail
 top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$top"
