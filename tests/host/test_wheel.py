@@ -7,11 +7,9 @@ The wheel is built from this checkout as `pip install .` does (scikit-build-core
 CMake build), without build isolation (the build requirements are .venv's, pinned) and in a
 build tree of its own, `build-wheel/` beside `build/` (reused from run to run: an unchanged
 checkout rebuilds nothing; with ccache, a fresh one takes build/'s objects: the same compile
-lines at the same depth). The new environment gets the wheel alone (`--no-deps --no-index`);
-its dependencies are the ones .venv has (a path entry to .venv's site-packages, which holds no
-feedrig of its own: the checkout's is an editable install, not importable from there).
-FEEDRIG_WHEEL_TEST_INDEX=1 installs the dependencies from the package index instead (what a
-user's `pip install` does; needs the network).
+lines at the same depth). The new environment gets the wheel and the dependencies it declares
+from the package index, as a user's `pip install` does, constrained to host/requirements.lock
+(the versions the rest of the suite runs; pip's cache serves them after the first time).
 """
 
 from __future__ import annotations
@@ -107,15 +105,9 @@ def venv(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = getattr(sys, "_base_executable", sys.executable)
     subprocess.run([base, "-m", "venv", str(v)], check=True, timeout=300)
     py = v / "bin" / "python"
-    if os.environ.get("FEEDRIG_WHEEL_TEST_INDEX") == "1":
-        subprocess.run([str(py), "-m", "pip", "install", "-q", str(wheel)], check=True, timeout=1800)
-    else:
-        subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index",
-                        "--disable-pip-version-check", str(wheel)], check=True, timeout=600)
-        site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                              check=True, capture_output=True, text=True).stdout.strip()
-        deps = sysconfig.get_paths()["purelib"]  # .venv's: numpy, scipy, lcm, canopen, ...
-        (Path(site) / "feedrig-test-deps.pth").write_text(deps + "\n")
+    lock = Path(__file__).resolve().parents[2] / "host" / "requirements.lock"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "-c", str(lock),
+                    str(wheel)], check=True, timeout=1800)
     return v
 
 
