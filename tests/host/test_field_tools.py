@@ -4,6 +4,7 @@ is built where a JDK is (for lcm-spy)."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -40,6 +41,13 @@ def test_cantools_decode_reads_a_candump_log_with_the_dbc(tmp_path: Path) -> Non
     assert r.returncode == 0, r.stderr
     assert "SENSORS(" in r.stdout and "encoder_pos_m: 0.0123456789 m" in r.stdout, r.stdout
     assert "tick: 1234 ticks" in r.stdout and "HEARTBEAT_DRIVE(" in r.stdout, r.stdout
+    # cantools plot, as docs/field-tools.md gives it, into a file
+    png = tmp_path / "plot.png"
+    r = subprocess.run([sys.executable, "-m", "cantools", "plot", str(resources.dbc_path()), "*SENSORS.encoder_pos_m",
+                        "-o", str(png)], input=text, capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_the_java_lcm_types_are_built_where_a_jdk_is(repo_root: Path) -> None:

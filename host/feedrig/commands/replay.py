@@ -63,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
         lines.append(f"run {i}: {r.test.get('kind', '?')} on {rec['rig']} (prefix {r.prefix}), "
                      f"{rec['n_samples']} samples every {rec['sample_period_s']:.6g} s"
                      + (f", faults: {', '.join(rec['faults'])}" if rec["faults"] else ""))
-        rows = [(k, v, "") for k, v in m.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        meta = ("payload_kg", "seed", "sample_period_s", "decimation")
+        rows = [(k, v, "") for k, v in m.items()
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in meta]
         if rows:
             lines.append(table(rows))
     emit(args, {"file": str(args.file), "format": "lcm", "events": runs[0].events, "n_runs": len(runs),
