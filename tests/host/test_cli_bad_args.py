@@ -36,6 +36,7 @@ BASE: dict[str, list[str]] = {
     "frf": ["frf", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "gains": ["gains", "push", "--gains", "non_optimized", "--rig", "paper-rigid"],
+    "replay": ["replay", "{file}"],
     "score": ["score"],
     "fit": ["fit", "--trace", "no-such-trace.csv", "--gains", "non_optimized", "--free", "mechanics.mass_kg",
             "--rig", "paper-rigid"],
@@ -147,10 +148,23 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
             ("--max-evaluations", ["--max-evaluations", "2"]), ("--max-evaluations", ["--max-evaluations", "x"]),
             ("--amplitude", ["--amplitude", "nan"]), ("--amplitude", ["--amplitude", "0"]),
             ("--link", ["--link", "lcm"])],
+    "replay": [("--run", ["--run", v]) for v in ("0", "-1", "1.5", "abc")]
+    + [("--trace-out", ["--trace-out", "/nonexistent_dir/x.csv"]), ("--trace-out", ["--trace-out", "{dir}"]),
+       ("replay", [])],  # BASE's {file} is no recording: replay: ...
 }
 for _cmd in CASES:
-    if _cmd not in ("joint-id", "score"):  # joint-id and score have no --seed / --rig of the common options
+    if _cmd not in ("joint-id", "score", "replay"):  # no --seed / --rig of the common options
         CASES[_cmd] = CASES[_cmd] + _common(_cmd)
+# --run-dir (every command with the common options) and --record (step and sine, --link lcm)
+for _cmd in ("step", "sine", "rig", "tune"):
+    CASES[_cmd] = CASES[_cmd] + [("--run-dir", ["--run-dir", "/proc/feedrig-x"]),
+                                 ("--run-dir", ["--run-dir", "{file}"])]
+for _cmd in ("step", "sine"):
+    CASES[_cmd] = CASES[_cmd] + [("--record", ["--record", "/nonexistent_dir/r.lcmlog", "--link", "lcm"]),
+                                 ("--record", ["--record", "{dir}", "--link", "lcm"]),
+                                 ("--record", ["--record", "r.lcmlog"]),  # --link linked
+                                 ("--record", ["--record", "r.lcmlog", "--link", "can"])]
+CASES["tune"] = CASES["tune"] + [("--record", ["--record", "r.lcmlog"])]
 
 _PARSER = build_parser()
 
@@ -195,8 +209,9 @@ def test_bad_argument_exits_2_naming_the_option(cmd: str, opt: str, bad: list[st
     (no_rig / "a-file").write_text("x\n")
     (no_rig / "a-dir").mkdir()
     bad = [b.replace("{file}", str(no_rig / "a-file")).replace("{dir}", str(no_rig / "a-dir")) for b in bad]
+    base = [b.replace("{file}", str(no_rig / "a-file")) for b in BASE[cmd]]
     before = _listing(no_rig.parent)
-    rc = main([*BASE[cmd], *bad])
+    rc = main([*base, *bad])
     out, err = capsys.readouterr()
     assert rc == 2, (out, err)
     assert "Traceback" not in err

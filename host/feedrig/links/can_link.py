@@ -36,6 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from feedrig import resources
 from feedrig.errors import LinkError
 from feedrig.links import procs
 from feedrig.links.can_pair import CAN_MODES, CanProcessPair, program, recorded_can_mode
@@ -51,8 +52,8 @@ log = logging.getLogger(__name__)
 __all__ = ["CanLink", "EDS_PATH", "DBC_PATH", "DBC_CLASSIC_PATH", "CAN_MODES", "abort_text", "emcy_text",
            "can_available"]
 
-EDS_PATH = Path(__file__).resolve().parents[3] / "firmware" / "port" / "canopen" / "feedrig-drive.eds"
-DBC_PATH = Path(__file__).resolve().parents[3] / "transport" / "can" / "feedrig.dbc"
+EDS_PATH = resources.eds_path()
+DBC_PATH = resources.dbc_path()
 #: the segment frames of a classic bus (--can-mode classic)
 DBC_CLASSIC_PATH = DBC_PATH.with_name("feedrig-classic.dbc")
 
