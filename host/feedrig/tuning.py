@@ -362,6 +362,12 @@ class _RigSet:
         return out
 
 
+def _batch_supported(spec: _RigSpec) -> bool:
+    from feedrig.batch import supported
+
+    return supported(spec)
+
+
 def _make_rigset(spec: _RigSpec) -> Any:
     """The rigs of one process for the spec's objective."""
     if spec.commissioning is None:
@@ -560,6 +566,7 @@ class RigEvaluator:
         cache: EvalCache | None = None,
         pin_workers: bool = True,
         commissioning: Any = None,
+        native_batch: bool = True,
     ) -> None:
         if combine not in COMBINES:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)} (got {combine!r})")
@@ -622,6 +629,9 @@ class RigEvaluator:
         self.local_busy_s = 0.0
         self._local: _RigSet | None = None
         self._workers: list[_Worker] = []
+        #: the linked rig's batch path (feedrig.batch): `workers` threads in one native call, no processes
+        self._native: Any = None
+        self.native_batch = bool(native_batch) and _batch_supported(self.spec)
         #: the batch being evaluated and its results so far, by position (partial_results())
         self._batch: tuple[list[Gains], dict[int, EvalResult]] | None = None
 
@@ -639,6 +649,12 @@ class RigEvaluator:
         without waiting for them."""
         if self._local is None:
             self._local = _make_rigset(self.spec)
+        if self.native_batch:
+            if self._native is None:
+                from feedrig.batch import NativeBatch
+
+                self._native = NativeBatch(self.spec, self.workers, self._local.payloads_kg)
+            return
         if self.workers > 1 and not self._workers:
             ctx = get_context(self.mp_context)
             # pin the workers to their own cores when the run takes every core
@@ -747,6 +763,15 @@ class RigEvaluator:
 
     def _run_batch(self, todo: list[Gains]) -> list[EvalResult]:
         self.start()
+        if self._native is not None:  # the linked rig: one native call over threads (feedrig.batch)
+            self._batch = (todo, {})
+            t0, runs0, fb0 = time.perf_counter(), self._native.runs, self._local.runs if self._local else 0
+            res = self._native.evaluate(todo, self._local.evaluate if self._local is not None else None)
+            self.rig_runs += self._native.runs - runs0 + ((self._local.runs if self._local else 0) - fb0)
+            self.chunks_local += 1
+            self.local_busy_s += time.perf_counter() - t0
+            self._batch[1].update(enumerate(res))
+            return res
         self._batch = (todo, {})
         ready = [w for w in self._workers if w.poll_ready(block=False)]
         if not ready:

@@ -23,6 +23,10 @@
 
 namespace py = pybind11;
 using feedrig::LinkedRig;
+
+namespace feedrig::batch {
+void register_batch(py::module_& m);  // batch.cpp: the tuner's batch evaluation path
+}
 using feedrig::port::Refusal;
 
 namespace {
@@ -224,6 +228,7 @@ PYBIND11_MODULE(_native, m) {
   m.attr("TRACE_MAX_CHANNELS") = FR_TRACE_MAX_CHANNELS;
   py::register_exception<feedrig::sim::RigError>(m, "RigFileError", PyExc_ValueError);
   py::register_exception<feedrig::port::ParamFileError>(m, "DriveParamsError", PyExc_ValueError);
+  feedrig::batch::register_batch(m);
 
   m.def("param_table", []() {
     py::list out;

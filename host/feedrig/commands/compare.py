@@ -132,10 +132,13 @@ def run(args: argparse.Namespace) -> int:
         rec["arguments"].pop(k, None)
     write_json(out / "run.json", rec)
     _write_runs(out, per_run)
-    plot_compare(best, curves, out / "compare.png", reach=reach,
-                 title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
-    result["files"] = ["run.json", "compare_runs.csv", "compare_runs.json", "compare.png", "result.json"]
+    plots = not getattr(args, "no_plots", False)
+    result["files"] = ["run.json", "compare_runs.csv", "compare_runs.json", *(["compare.png"] if plots else []),
+                       "result.json"]
     write_json(out / "result.json", result)
+    if plots:  # the figure once the result is written (matplotlib is imported only here)
+        plot_compare(best, curves, out / "compare.png", reach=reach,
+                     title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
     lines = [f"{'algorithm':<10} {'mean':>10} {'std':>10} {'median':>10} {'min':>10} {'max':>10} "
              f"{'reached':>8} {'p vs ' + algs[0]:>12}"]
     for a in algs:

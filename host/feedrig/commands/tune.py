@@ -62,6 +62,8 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     e.add_argument("--following-error-m", type=_float("--following-error-m", positive=True), default=None,
                    metavar="M", help="following-error trip [m] (default: the rig's, else |amplitude| + 0.05)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    p.add_argument("--no-plots", action="store_true",
+                   help="draw no figures (the run folder's data files and result.json only; matplotlib is not imported)")
     _ = ALGORITHMS
 
 
@@ -397,12 +399,18 @@ def run(args: argparse.Namespace) -> int:
         top = ", ".join(f"{n} x {why}" for why, n in reasons.most_common(3))
         result["failure"] = (f"no feasible gain set: all {res.evaluations} trials were infeasible ({top}); "
                              "no gain files written")
-    write_tune_folder(out, args, result, res, payloads, before_traces, after_traces)
+    draw: list[Callable[[], Any]] = []
+    write_tune_folder(out, args, result, res, payloads, before_traces, after_traces, draw)
     if not feasible:
+        for f in draw:
+            f()
         if not args.json:
             emit(args, result, _text(result))
         raise RunFailed(result["failure"], result)
     emit(args, result, _text(result))
+    sys.stdout.flush()
+    for f in draw:  # the figures once the result is out
+        f()
     return 0
 
 
@@ -426,9 +434,12 @@ def _text(r: dict[str, Any]) -> str:
 
 
 def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any], res: Any,
-                      payloads: list[float], before: list[Any], after: list[Any]) -> list[str]:
+                      payloads: list[float], before: list[Any], after: list[Any],
+                      draw: list[Callable[[], Any]] | None = None) -> list[str]:
     """The run folder: run.json, result.json, history (CSV + JSON), generations.csv,
-    best gains (JSON, C header, DCF), figures and the before/after traces."""
+    best gains (JSON, C header, DCF), the before/after traces and, last, the figures
+    (none with ``args.no_plots``; with ``draw`` a list, their drawing functions are appended
+    to it instead, for the caller to run once it has printed the result)."""
     from feedrig.tuning_outputs import (
         c_header,
         dcf_full,
@@ -468,28 +479,42 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
                                             "payloads_kg": payloads, "combine": result["combine"]})
         put("best_gains.h").write_text(c_header(res.best_gains, comment=comment))
         put("best_gains.dcf").write_text(dcf_full(res.best_gains, comment=comment))
-    plot_fitness_history(res.history, put("fitness.png"),
-                         title=f"{args.algorithm} on {result['rig']}: fitness per generation")
     if after:
-        b0, a0 = before[0], after[0]
-        bf, af = result["before"]["fitness"], result["best_fitness"]
-        if plot_step_traces({f"non-optimised (F={bf:.4g})": b0.trace, f"tuned (F={af:.4g})": a0.trace},
-                            out / "step_before_after.png",
-                            title=f"step {args.amplitude:g} m on {result['rig']}, {a0.payload_kg:g} kg"):
-            files.append("step_before_after.png")
         for label, lts in (("before", before), ("after", after)):
             for lt in lts:
                 if lt.trace is not None:
                     name = f"step_{label}.csv" if len(lts) == 1 else f"step_{label}_{lt.payload_kg:g}kg.csv"
                     lt.trace.to_csv(put(name))
-        if len(payloads) > 1:
-            if plot_step_traces({f"{lt.payload_kg:g} kg (F={lt.report['fitness']:.4g})": lt.trace for lt in after},
-                                out / "step_loads.png",
-                                title=f"tuned gains at each payload on {result['rig']}"):
-                files.append("step_loads.png")
+    # the figures last, once the result is written (matplotlib is imported only to draw them;
+    # --no-plots: none): result.json names the figures to come and is rewritten if one is not drawn
+    plots = not getattr(args, "no_plots", False)
+    figures: list[tuple[str, Callable[[], bool]]] = []
+    if plots:
+        def fitness_png() -> bool:
+            plot_fitness_history(res.history, out / "fitness.png",
+                                 title=f"{args.algorithm} on {result['rig']}: fitness per generation")
+            return True
+
+        figures.append(("fitness.png", fitness_png))
+    if plots and after and (before[0].trace is not None or after[0].trace is not None):
+        b0, a0 = before[0], after[0]
+        bf, af = result["before"]["fitness"], result["best_fitness"]
+        figures.append(("step_before_after.png", lambda: plot_step_traces(
+            {f"non-optimised (F={bf:.4g})": b0.trace, f"tuned (F={af:.4g})": a0.trace},
+            out / "step_before_after.png", title=f"step {args.amplitude:g} m on {result['rig']}, {a0.payload_kg:g} kg")))
+    if plots and after and len(payloads) > 1 and any(lt.trace is not None for lt in after):
+        figures.append(("step_loads.png", lambda: plot_step_traces(
+            {f"{lt.payload_kg:g} kg (F={lt.report['fitness']:.4g})": lt.trace for lt in after},
+            out / "step_loads.png", title=f"tuned gains at each payload on {result['rig']}")))
+    files += [name for name, _ in figures]
     path = put("result.json")
     result["files"] = files
     write_json(path, result)
+    if draw is not None:  # the caller draws them once it has printed the result
+        draw.extend(f for _, f in figures)
+    else:
+        for _, f in figures:
+            f()
     return files
 
 
