@@ -81,6 +81,9 @@ class NativeBatch:
                       float(spec.amplitude_m), float(spec.duration_s), True)
         self.runs = 0
         self.fallbacks = 0
+        #: gain sets scored by the calling thread and by the other threads, over all batches
+        self.sets_calling_thread = 0
+        self.sets_other_threads = 0
 
     def evaluate(self, gains: Sequence[Gains], fallback: Callable[[Gains], EvalResult]) -> list[EvalResult]:
         """One EvalResult per gain set, in order (each run once)."""
@@ -91,6 +94,9 @@ class NativeBatch:
             return [fallback(g) for g in gains]
         arr = np.array([g.as_tuple() for g in gains], dtype=np.float64)
         raw = self._be.evaluate(arr, list(GENE_NAMES), *self._args)
+        counts = list(self._be.last_counts)
+        self.sets_calling_thread += int(counts[0])
+        self.sets_other_threads += int(sum(counts[1:]))
         out: list[EvalResult] = []
         for g, r in zip(gains, raw):
             if r is None:

@@ -765,10 +765,15 @@ class RigEvaluator:
         self.start()
         if self._native is not None:  # the linked rig: one native call over threads (feedrig.batch)
             self._batch = (todo, {})
-            t0, runs0, fb0 = time.perf_counter(), self._native.runs, self._local.runs if self._local else 0
-            res = self._native.evaluate(todo, self._local.evaluate if self._local is not None else None)
-            self.rig_runs += self._native.runs - runs0 + ((self._local.runs if self._local else 0) - fb0)
-            self.chunks_local += 1
+            nb, loc = self._native, self._local
+            assert loc is not None
+            t0, runs0, fb0 = time.perf_counter(), nb.runs, loc.runs
+            own0, other0 = nb.sets_calling_thread, nb.sets_other_threads
+            res = nb.evaluate(todo, loc.evaluate)
+            self.rig_runs += nb.runs - runs0 + loc.runs - fb0
+            # diagnostics: the gain sets this thread scored, and those the other threads did
+            self.chunks_local += nb.sets_calling_thread - own0
+            self.chunks_pool += nb.sets_other_threads - other0
             self.local_busy_s += time.perf_counter() - t0
             self._batch[1].update(enumerate(res))
             return res

@@ -96,6 +96,8 @@ class BatchEvaluator {
   }
 
   int threads() const { return static_cast<int>(sets_.size()); }
+  // gain sets each thread took in the last evaluate() (thread 0 is the calling one)
+  const std::vector<std::size_t>& last_counts() const { return last_counts_; }
   std::size_t loads() const { return sets_.front().size(); }
   double tick_s() const { return tick_s_; }
 
@@ -110,6 +112,7 @@ class BatchEvaluator {
     runs.assign(n, 0);
     fallback.assign(n, 0);
     std::atomic<std::size_t> next{0};
+    last_counts_.assign(sets_.size(), 0);
     std::exception_ptr err;
     std::mutex err_mu;
     auto work = [&](std::size_t k) {
@@ -120,6 +123,7 @@ class BatchEvaluator {
         std::vector<std::pair<std::string, double>> values(names.size());
         for (std::size_t g = 0; g < names.size(); ++g) values[g].first = names[g];
         for (std::size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) {
+          ++last_counts_[k];
           for (std::size_t g = 0; g < names.size(); ++g) values[g].second = gains[i * names.size() + g];
           for (std::size_t l = 0; l < nl; ++l) {
             LoadResult& res = out[i * nl + l];
@@ -229,6 +233,7 @@ class BatchEvaluator {
   std::uint64_t seed_;
   double tick_s_ = 0.0;
   std::vector<std::vector<std::unique_ptr<LinkedRig>>> sets_;
+  std::vector<std::size_t> last_counts_;
 };
 
 py::dict metrics_dict(const StepMetrics& m) {
@@ -285,6 +290,8 @@ void register_batch(py::module_& m) {
            py::arg("path"), py::arg("payloads"), py::arg("seed"), py::arg("params"), py::arg("threads"))
       .def_property_readonly("threads", &BatchEvaluator::threads)
       .def_property_readonly("loads", &BatchEvaluator::loads)
+      .def_property_readonly("last_counts", &BatchEvaluator::last_counts,
+                             "gain sets each thread took in the last evaluate() (thread 0: the calling one)")
       .def(
           "evaluate",
           [](BatchEvaluator& be, const Arr& gains, const std::vector<std::string>& names,

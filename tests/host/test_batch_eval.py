@@ -219,3 +219,20 @@ def test_batch_evaluator_refuses_bad_construction() -> None:
 
     with pytest.raises(ValueError, match="threads"):
         _native.BatchEvaluator(str(resolve_rig("paper-rigid")), [None], 0, [], 0)
+
+
+def test_batch_path_equals_the_process_pool() -> None:
+    """The worker processes (still the split links' way) and the native threads agree."""
+    runs = []
+    for native in (True, False):
+        with RigEvaluator("paper-rigid", "linked", workers=2, native_batch=native, chunks_per_worker=3) as ev:
+            if not native:
+                ev.wait_ready()
+            runs.append(tune(ev, "de", seed=2, population=10, generations=3))
+            assert ev.chunks_pool > 0  # the other thread / the worker process really ran some of it
+    a, b = runs
+    assert [(r.gains, r.reason) for r in a.records] == [(r.gains, r.reason) for r in b.records]
+    for x, y in zip(a.records, b.records):
+        _same(x.fitness, y.fitness)
+        _same(dict(x.metrics), dict(y.metrics))
+    assert a.history == b.history
