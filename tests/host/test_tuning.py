@@ -386,7 +386,8 @@ def test_link_error_is_retried_once(monkeypatch: pytest.MonkeyPatch) -> None:
     with RigEvaluator("paper-flexible", workers=1) as e:
         ref = e.score(g).fitness
     monkeypatch.setattr(Rig, "run", flaky)
-    with RigEvaluator("paper-flexible", workers=1) as e:
+    # the Python path's retry (a split link's; the linked rig's batch path has no transport to fail)
+    with RigEvaluator("paper-flexible", workers=1, native_batch=False) as e:
         assert e.score(g).fitness == ref
         assert e._local is not None and e._local.link_retries == 1 and e.rig_runs == 2
 
@@ -394,7 +395,7 @@ def test_link_error_is_retried_once(monkeypatch: pytest.MonkeyPatch) -> None:
         raise LinkError("link down (injected)")
 
     monkeypatch.setattr(Rig, "run", dead)
-    with RigEvaluator("paper-flexible", workers=1) as e:
+    with RigEvaluator("paper-flexible", workers=1, native_batch=False) as e:
         with pytest.raises(LinkError, match="link down"):
             e.score(g)
 
