@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -55,7 +56,14 @@ def native_loop_evals_per_s(reps: int = 400) -> float:
     return 1.0 / statistics.median(ts)
 
 
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def cli_tune(extra: list[str]) -> tuple[float, dict]:
+    """(wall [s], the JSON result with "cpu_s" added: the process's user + system CPU [s])."""
+    c0 = _children_cpu_s()
     with tempfile.TemporaryDirectory() as d:
         cmd = [sys.executable, "-m", "feedrig", "tune", "--rig", "paper-flexible", "--population", "50",
                "--generations", "100", "--seed", "1", "--json", "--out", str(Path(d) / "run"), *extra]
@@ -64,7 +72,9 @@ def cli_tune(extra: list[str]) -> tuple[float, dict]:
         wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"feedrig tune failed ({p.returncode}): {p.stderr.strip()[-400:]}")
-    return wall, json.loads(p.stdout)
+    res = json.loads(p.stdout)
+    res["cpu_s"] = _children_cpu_s() - c0
+    return wall, res
 
 
 def main() -> int:
@@ -80,8 +90,8 @@ def main() -> int:
     search = float(res["evaluations_per_s"])
     search_np = float(res_np["evaluations_per_s"])
     print(f"tune_cli_wall_s paper-flexible pop 50 gen 100 seed 1 evals={res['evaluations']} "
-          f"workers={res['workers']} {wall:.2f} (goal <= 1.0; --no-plots {wall_np:.2f}; "
-          f"tune_wall_s {res['tune_wall_s']:.2f}; best of {len(runs)}; {load()})")
+          f"workers={res['workers']} {wall:.2f} (goal <= 1.0; CPU {res['cpu_s']:.2f} s; --no-plots {wall_np:.2f}, "
+          f"CPU {res_np['cpu_s']:.2f} s; tune_wall_s {res['tune_wall_s']:.2f}; best of {len(runs)}; {load()})")
     print(f"native_loop_evals_per_s paper-flexible one core {one:.0f}, two cores {ceiling:.0f} "
           f"(LinkedRig.run_test, 2000 ticks, the tuner's 3 channels; {load()})")
     print(f"tune_search_evals_per_s {search:.0f} = {100.0 * search / ceiling:.0f} % of two cores' native loop "

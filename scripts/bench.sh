@@ -67,7 +67,7 @@ done
 say "$($py bench/host/step_vs_control.py)"
 
 # Tuning at paper scale, and the split links, once they exist.
-for f in bench/tune_bench.py bench/lcm/lcm_bench.py bench/can/bench_can.py; do
+for f in bench/tune_bench.py bench/tune_cli_bench.py bench/lcm/lcm_bench.py bench/can/bench_can.py; do
   [[ -f $f ]] && say "$($py "$f")"
 done
 say "# written to $out"
