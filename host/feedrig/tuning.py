@@ -567,6 +567,7 @@ class RigEvaluator:
         pin_workers: bool = True,
         commissioning: Any = None,
         native_batch: bool = True,
+        dask: Any = None,
     ) -> None:
         if combine not in COMBINES:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)} (got {combine!r})")
@@ -632,6 +633,10 @@ class RigEvaluator:
         #: the linked rig's batch path (feedrig.batch): `workers` threads in one native call, no processes
         self._native: Any = None
         self.native_batch = bool(native_batch) and _batch_supported(self.spec)
+        #: a Dask cluster (a distributed.Client or a scheduler address) that scores the batches
+        #: (feedrig.distributed); None: this machine
+        self.dask = dask
+        self._dask: Any = None
         #: the batch being evaluated and its results so far, by position (partial_results())
         self._batch: tuple[list[Gains], dict[int, EvalResult]] | None = None
 
@@ -649,6 +654,14 @@ class RigEvaluator:
         without waiting for them."""
         if self._local is None:
             self._local = _make_rigset(self.spec)
+        if self.dask is not None:
+            if self._dask is None:
+                from feedrig.distributed import DaskEvaluator, connect
+
+                client = connect(self.dask) if isinstance(self.dask, str) else self.dask
+                self._dask = DaskEvaluator(client, self.spec, threads=1)
+                self._dask_owned = isinstance(self.dask, str)
+            return
         if self.native_batch:
             if self._native is None:
                 from feedrig.batch import NativeBatch
@@ -678,6 +691,11 @@ class RigEvaluator:
         for w in self._workers:
             w.close(wait_s)
         self._workers = []
+        if self._dask is not None:
+            self._dask.close()
+            if getattr(self, "_dask_owned", False):
+                self._dask.client.close()
+            self._dask = None
         if self._local is not None:
             self._local.close()
             self._local = None
@@ -763,6 +781,13 @@ class RigEvaluator:
 
     def _run_batch(self, todo: list[Gains]) -> list[EvalResult]:
         self.start()
+        if self._dask is not None:  # on a Dask cluster (feedrig.distributed)
+            t0, runs0 = time.perf_counter(), self._dask.runs
+            res = self._dask.evaluate(todo)
+            self.rig_runs += self._dask.runs - runs0
+            self.chunks_pool += len(todo)
+            self.wait_s += time.perf_counter() - t0
+            return res
         if self._native is not None:  # the linked rig: one native call over threads (feedrig.batch)
             self._batch = (todo, {})
             nb, loc = self._native, self._local

@@ -16,6 +16,7 @@ def pytest_configure(config: pytest.Config) -> None:
         ("lcm", "tests over the LCM link (firmware and simulator processes)"),
         ("can", "tests over the CAN link"),
         ("slow", "tests that take more than a few seconds"),
+        ("dask", "tests on a Dask cluster on localhost (LocalCluster; dask scheduler + workers)"),
     ):
         config.addinivalue_line("markers", f"{name}: {doc}")
 

@@ -86,7 +86,8 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
        # paper rigs), and their values checked with it
        ("--objective", ["--objective", "bogus"]), ("--phase-margin-deg", ["--phase-margin-deg", "30"]),
        ("--in-position-um", ["--in-position-um", "5"]), ("--plant-frf", ["--plant-frf", "/nonexistent_dir/p.csv"]),
-       ("--range", ["--range", "kvff=0:1"]), ("--no-plots", ["--no-plots=yes"])]
+       ("--range", ["--range", "kvff=0:1"]), ("--no-plots", ["--no-plots=yes"]),
+       ("--dask", ["--dask", "bogus://x"]), ("--dask", ["--dask", "/nonexistent_dir/scheduler.json"])]
     + [(opt, ["--objective", "commissioning", opt, v]) for opt, vals in (
         ("--phase-margin-deg", ("nan", "-1", "91", "abc")), ("--gain-margin-db", ("nan", "-1", "61")),
         ("--peak-sensitivity-db", ("inf", "-1")), ("--voltage-saturation-max", ("1.5", "-0.1", "nan")),
@@ -98,7 +99,7 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
        for v in vals],
     "compare": _num("--runs", "0", "-1", "1", str(10**9)) + _num("--budget", "0", "-1") + _num("--reach")
     + [("--algorithms", ["--algorithms", "aga,bogus"]), ("--algorithms", ["--algorithms", "aga,aga"]),
-       ("--no-plots", ["--no-plots=yes"])],
+       ("--no-plots", ["--no-plots=yes"]), ("--dask", ["--dask", "bogus://x"])],
     "reproduce": _num("--seeds", "0", "1", "-1", str(10**9)) + _num("--population", "3", "-1")
     + _num("--generations", "0", "-1") + _num("--workers", "0") + _num("--reach")
     + [("--algorithms", ["--algorithms", "bogus"])],

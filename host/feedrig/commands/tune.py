@@ -62,6 +62,9 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     e.add_argument("--following-error-m", type=_float("--following-error-m", positive=True), default=None,
                    metavar="M", help="following-error trip [m] (default: the rig's, else |amplitude| + 0.05)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="score the evaluations on a Dask cluster: the scheduler's tcp://HOST:PORT or its scheduler "
+                        "file (.json); the same result as a local run for the same seed (docs/tuning.md)")
     p.add_argument("--no-plots", action="store_true",
                    help="draw no figures (the run folder's data files and result.json only; matplotlib is not imported)")
     _ = ALGORITHMS
@@ -134,6 +137,7 @@ def check_tuning_args(args: argparse.Namespace) -> None:
         check_link_pairs(args.link, workers, len(args.payloads))
     except ValueError as e:
         raise UsageError(str(e)) from None
+    _check_dask(args)
 
 
 def evaluator_from_args(args: argparse.Namespace) -> Any:
@@ -143,9 +147,27 @@ def evaluator_from_args(args: argparse.Namespace) -> Any:
         return RigEvaluator(args.rig, args.link, loads=args.payloads, combine=args.combine,
                             amplitude_m=args.amplitude, duration_s=args.duration, seed=args.seed,
                             workers=args.workers, travel_m=args.travel_window,
-                            current_limit_a=args.current_limit_a, following_error_m=args.following_error_m)
+                            current_limit_a=args.current_limit_a, following_error_m=args.following_error_m,
+                            dask=getattr(args, "dask", None))
     except ValueError as e:
         raise UsageError(str(e)) from None
+
+
+def _check_dask(args: argparse.Namespace) -> Any:
+    """--dask ADDRESS, checked by connecting now: an unreachable scheduler is bad input (exit 2)."""
+    address = getattr(args, "dask", None)
+    if address is None:
+        return None
+    if args.link != "linked" and args.link != "lcm":
+        raise UsageError(f"--dask: the linked or LCM link only (got --link {args.link}: a CAN rig is one drive "
+                         "on one interface)")
+    from feedrig.distributed import connect
+
+    try:
+        connect(address).close()  # reachable now (the evaluator connects again when it starts)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    return address
 
 
 class progress_bar:
