@@ -94,6 +94,13 @@ def write_json(path: Path, obj: Any) -> None:
     path.write_text(json.dumps(finite_json(obj), indent=2, default=str) + "\n")
 
 
+def write_json_compact(path: Path, obj: Any) -> None:
+    """``write_json`` without indentation, for the large files (history.json: one record per
+    evaluation): json's C encoder, which an indent turns off (the pure-Python one took as long
+    as the paper-scale search itself)."""
+    path.write_text(json.dumps(finite_json(obj), separators=(",", ":"), default=str) + "\n")
+
+
 # ---- history ----------------------------------------------------------------------------------
 
 

@@ -471,6 +471,7 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
         write_generations_csv,
         write_history_csv,
         write_json,
+        write_json_compact,
     )
 
     out.mkdir(parents=True, exist_ok=True)
@@ -491,7 +492,7 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
     write_json(put("run.json"), rec)
     files.append(EvalLog.NAME)
     write_history_csv(put("history.csv"), res, payloads)
-    write_json(put("history.json"), history_json(res))
+    write_json_compact(put("history.json"), history_json(res))
     write_generations_csv(put("generations.csv"), res.history)
     comment = (f"rig {result['rig']}, payloads {', '.join(f'{p:g}' for p in payloads)} kg ({result['combine']}), "
                f"{args.algorithm} seed {args.seed}, fitness {result['best_fitness']:.6g}")
