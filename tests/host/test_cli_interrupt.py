@@ -157,7 +157,9 @@ def test_sigint_from_outside_ends_the_workers_and_keeps_the_run(tmp_path: Path, 
         assert p.poll() is None, f"the tune ended before the signal (status {p.returncode}): {p.stderr.read()}"
         assert log.exists() and len(log.read_text().splitlines()) >= 40
         kids = _descendants(p.pid)
-        assert len(kids) >= (3 if link == "lcm" else 1)  # the worker (over LCM: and the pairs)
+        # over LCM the worker and the pairs; the linked rig's batch path evaluates on threads of this
+        # process (feedrig.batch): no process to end there, the rest holds the same
+        assert len(kids) >= (3 if link == "lcm" else 0)
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=60)
     finally:
