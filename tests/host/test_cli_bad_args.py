@@ -36,6 +36,9 @@ BASE: dict[str, list[str]] = {
     "frf": ["frf", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "margins": ["margins", "--gains", "non_optimized", "--rig", "paper-rigid"],
     "gains": ["gains", "push", "--gains", "non_optimized", "--rig", "paper-rigid"],
+    "score": ["score"],
+    "fit": ["fit", "--trace", "no-such-trace.csv", "--gains", "non_optimized", "--free", "mechanics.mass_kg",
+            "--rig", "paper-rigid"],
 }
 
 
@@ -46,7 +49,8 @@ def _num(opt: str, *bad: str, ok: tuple[str, ...] = ()) -> list[tuple[str, list[
 def _common(cmd: str) -> list[tuple[str, list[str]]]:
     cases = _num("--seed", "-1", "1.5", str(2**64), "1e3") + _num("--load-kg", "-1", HUGE, "1000.5")
     cases += [("--out", ["--out", "/proc/feedrig-x"]), ("--out", ["--out", "{file}"]),
-              ("--out", ["--out", "{file}/sub"]), ("--rig", ["--rig", "no-such-rig"])]
+              ("--out", ["--out", "{file}/sub"]), ("--rig", ["--rig", "no-such-rig"]),
+              ("--set", ["--set", "mass"]), ("--set", ["--set", "nosuch.x=1"]), ("--set", ["--set", "drive.kp=word"])]
     if cmd == "rig":
         cases = [c for c in cases if c[0] != "--out"]
     return cases
@@ -98,6 +102,7 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
         ("--duration", ("0.05",)), ("--notches", ("bogus",)), ("--plant-frf-current-gains", ("1,2",)))
        for v in vals],
     "compare": _num("--runs", "0", "-1", "1", str(10**9)) + _num("--budget", "0", "-1") + _num("--reach")
+    + _num("--bootstrap-resamples", "99", "-1", "1.5")
     + [("--algorithms", ["--algorithms", "aga,bogus"]), ("--algorithms", ["--algorithms", "aga,aga"]),
        ("--no-plots", ["--no-plots=yes"]), ("--dask", ["--dask", "bogus://x"])],
     "reproduce": _num("--seeds", "0", "1", "-1", str(10**9)) + _num("--population", "3", "-1")
@@ -135,9 +140,18 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     "gains": [("--gains", ["--gains", "nan,1,1,1,1"]), ("--gains", ["--gains", "/nonexistent_dir/g.json"]),
               ("--gains", ["--gains", "{file}"]), ("--to", ["--to", "x.json"]), ("--dcf", ["--dcf", "x.dcf"]),
               ("--attach", ["--attach"]), ("--link", ["--link", "bogus"])],
+    "score": [("--trace", []), ("--trace", ["--trace", "/nonexistent_dir/t.csv"]), ("--trace", ["--trace", "{dir}"]),
+              ("--trace", ["--trace", "{file}"])]
+    + [(o, ["--trace", "{file}", *a]) for o, a in _num("--amplitude", "0", HUGE, "10.5")],
+    "fit": [("--trace", []), ("--free", ["--free", ","]), ("--free", ["--free", "a.b,a.b"]),
+            ("--bounds", ["--bounds", "mechanics.mass_kg"]), ("--bounds", ["--bounds", "mechanics.mass_kg=3:1"]),
+            ("--bounds", ["--bounds", "mechanics.mass_kg=a:b"]), ("--bounds", ["--bounds", "mechanics.mass_kg=0:inf"]),
+            ("--max-evaluations", ["--max-evaluations", "2"]), ("--max-evaluations", ["--max-evaluations", "x"]),
+            ("--amplitude", ["--amplitude", "nan"]), ("--amplitude", ["--amplitude", "0"]),
+            ("--link", ["--link", "lcm"])],
 }
 for _cmd in CASES:
-    if _cmd != "joint-id":  # joint-id has no --seed / --rig of the common options
+    if _cmd not in ("joint-id", "score"):  # joint-id and score have no --seed / --rig of the common options
         CASES[_cmd] = CASES[_cmd] + _common(_cmd)
 
 _PARSER = build_parser()
