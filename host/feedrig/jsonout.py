@@ -16,7 +16,7 @@ import numpy as np
 
 from feedrig.optim.space import Gains
 
-__all__ = ["finite_json", "json_default", "write_json"]
+__all__ = ["finite_json", "json_default", "write_json", "write_json_compact"]
 
 
 def finite_json(o: Any) -> Any:
@@ -50,3 +50,10 @@ def json_default(o: Any) -> Any:
 def write_json(path: Path, obj: Any) -> None:
     """``obj`` cleaned, indented by 2, one newline at the end (``str()`` of anything else)."""
     path.write_text(json.dumps(finite_json(obj), indent=2, default=str) + "\n")
+
+
+def write_json_compact(path: Path, obj: Any) -> None:
+    """``write_json`` without indentation, for the large files (history.json: one record per
+    evaluation): json's C encoder, which an indent turns off (the pure-Python one took as long
+    as the paper-scale search itself)."""
+    path.write_text(json.dumps(finite_json(obj), separators=(",", ":"), default=str) + "\n")

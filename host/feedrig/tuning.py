@@ -71,6 +71,7 @@ __all__ = [
     "RigEvaluator",
     "default_workers",
     "make_optimiser",
+    "make_rigset",
     "tune",
     "parse_range",
     "space_with_ranges",
@@ -82,7 +83,13 @@ __all__ = [
 
 #: algorithm names of ``feedrig tune --algorithm``
 ALGORITHMS: tuple[str, ...] = ("aga", "aga-prose", "ga", "cmaes", "de")
-def _make_rigset(spec: RigSpec) -> Any:
+def _batch_supported(spec: RigSpec) -> bool:
+    from feedrig.batch import supported
+
+    return supported(spec)
+
+
+def make_rigset(spec: RigSpec) -> Any:
     """The rigs of one process for the spec's objective."""
     if spec.commissioning is None:
         return RigSet(spec)
@@ -118,7 +125,7 @@ def _worker_main(conn: Any, spec: RigSpec, cpu: int | None = None) -> None:
         except OSError:
             pass
     try:
-        rs = _make_rigset(spec)
+        rs = make_rigset(spec)
     except BaseException as e:  # report, then end
         conn.send(("error", _picklable(e)))
         conn.close()
@@ -280,6 +287,8 @@ class RigEvaluator:
         cache: EvalCache[Gains, EvalResult] | None = None,
         pin_workers: bool = True,
         commissioning: Any = None,
+        native_batch: bool = True,
+        dask: Any = None,
     ) -> None:
         if combine not in COMBINES:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)} (got {combine!r})")
@@ -342,6 +351,13 @@ class RigEvaluator:
         self.local_busy_s = 0.0
         self._local: RigSet | None = None
         self._workers: list[_Worker] = []
+        #: the linked rig's batch path (feedrig.batch): `workers` threads in one native call, no processes
+        self._native: Any = None
+        self.native_batch = bool(native_batch) and _batch_supported(self.spec)
+        #: a Dask cluster (a distributed.Client or a scheduler address) that scores the batches
+        #: (feedrig.distributed); None: this machine
+        self.dask = dask
+        self._dask: Any = None
         #: the batch being evaluated and its results so far, by position (partial_results())
         self._batch: tuple[list[Gains], dict[int, EvalResult]] | None = None
 
@@ -358,7 +374,21 @@ class RigEvaluator:
         ``workers - 1`` worker processes (each opens its own rigs); returns
         without waiting for them."""
         if self._local is None:
-            self._local = _make_rigset(self.spec)
+            self._local = make_rigset(self.spec)
+        if self.dask is not None:
+            if self._dask is None:
+                from feedrig.distributed import DaskEvaluator, connect
+
+                client = connect(self.dask) if isinstance(self.dask, str) else self.dask
+                self._dask = DaskEvaluator(client, self.spec, threads=1)
+                self._dask_owned = isinstance(self.dask, str)
+            return
+        if self.native_batch:
+            if self._native is None:
+                from feedrig.batch import NativeBatch
+
+                self._native = NativeBatch(self.spec, self.workers, self._local.payloads_kg)
+            return
         if self.workers > 1 and not self._workers:
             ctx = get_context(self.mp_context)
             # pin the workers to their own cores when the run takes every core
@@ -382,6 +412,11 @@ class RigEvaluator:
         for w in self._workers:
             w.close(wait_s)
         self._workers = []
+        if self._dask is not None:
+            self._dask.close()
+            if getattr(self, "_dask_owned", False):
+                self._dask.client.close()
+            self._dask = None
         if self._local is not None:
             self._local.close()
             self._local = None
@@ -454,6 +489,27 @@ class RigEvaluator:
 
     def _run_batch(self, todo: list[Gains]) -> list[EvalResult]:
         self.start()
+        if self._dask is not None:  # on a Dask cluster (feedrig.distributed)
+            t0, runs0 = time.perf_counter(), self._dask.runs
+            res = self._dask.evaluate(todo)
+            self.rig_runs += self._dask.runs - runs0
+            self.chunks_pool += len(todo)
+            self.wait_s += time.perf_counter() - t0
+            return res
+        if self._native is not None:  # the linked rig: one native call over threads (feedrig.batch)
+            self._batch = (todo, {})
+            nb, loc = self._native, self._local
+            assert loc is not None
+            t0, runs0, fb0 = time.perf_counter(), nb.runs, loc.runs
+            own0, other0 = nb.sets_calling_thread, nb.sets_other_threads
+            res = nb.evaluate(todo, loc.evaluate)
+            self.rig_runs += nb.runs - runs0 + loc.runs - fb0
+            # diagnostics: the gain sets this thread scored, and those the other threads did
+            self.chunks_local += nb.sets_calling_thread - own0
+            self.chunks_pool += nb.sets_other_threads - other0
+            self.local_busy_s += time.perf_counter() - t0
+            self._batch[1].update(enumerate(res))
+            return res
         self._batch = (todo, {})
         ready = [w for w in self._workers if w.poll_ready(block=False)]
         if not ready:

@@ -14,7 +14,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from feedrig import resources
-from feedrig.jsonout import finite_json, write_json
+from feedrig.jsonout import finite_json, write_json, write_json_compact
 from feedrig.optim import GenerationRecord, Gains, TuneResult
 from feedrig.optim.space import GENE_NAMES
 
@@ -22,6 +22,7 @@ __all__ = [
     "default_run_dir",
     "finite_json",
     "write_json",
+    "write_json_compact",
     "history_rows",
     "write_history_csv",
     "write_generations_csv",

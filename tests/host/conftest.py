@@ -17,6 +17,7 @@ def pytest_configure(config: pytest.Config) -> None:
         ("can", "tests over the CAN link"),
         ("slow", "tests that take more than a few seconds"),
         ("wheel", "the distribution: builds the wheel, installs it into a temporary venv outside the checkout"),
+        ("dask", "tests on a Dask cluster on localhost (LocalCluster; dask scheduler + workers)"),
     ):
         config.addinivalue_line("markers", f"{name}: {doc}")
 

@@ -155,11 +155,13 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "run.json", rec)
     _write_runs(out, per_run)
     _write_histories(out, algs, seeds, curves)
-    plot_compare(best, curves, out / "compare.png", reach=reach,
-                 title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
+    plots = not getattr(args, "no_plots", False)
     result["files"] = ["run.json", "rig.toml", "compare_runs.csv", "compare_runs.json", "compare_histories.csv",
-                       "compare.png", "result.json"]
+                       *(["compare.png"] if plots else []), "result.json"]
     write_json(out / "result.json", result)
+    if plots:  # the figure once the result is written (matplotlib is imported only here)
+        plot_compare(best, curves, out / "compare.png", reach=reach,
+                     title=f"{info['rig']}: best fitness over {args.runs} seeds, {budget} evaluations")
     lines = [f"{'algorithm':<10} {'mean':>10} {'std':>10} {'median':>10} {'min':>10} {'max':>10} "
              f"{'reached':>8} {'p vs ' + algs[0]:>10} {'p better':>9} {'A12':>6} {'mean diff [95 % CI]':>34}"]
     for a in algs:

@@ -52,6 +52,11 @@ def add_tuning_options(p: argparse.ArgumentParser) -> None:
     e.add_argument("--following-error-m", type=float_arg("--following-error-m", positive=True), default=None,
                    metavar="M", help="following-error trip [m] (default: the rig's, else |amplitude| + 0.05)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="score the evaluations on a Dask cluster: the scheduler's tcp://HOST:PORT or its scheduler "
+                        "file (.json); the same result as a local run for the same seed (docs/tuning.md)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="draw no figures (the run folder's data files and result.json only; matplotlib is not imported)")
     _ = ALGORITHMS
 
 
@@ -122,6 +127,7 @@ def check_tuning_args(args: argparse.Namespace) -> None:
         check_link_pairs(args.link, workers, len(args.payloads))
     except ValueError as e:
         raise UsageError(str(e)) from None
+    _check_dask(args)
 
 
 def evaluator_from_args(args: argparse.Namespace) -> Any:
@@ -131,9 +137,27 @@ def evaluator_from_args(args: argparse.Namespace) -> Any:
         return RigEvaluator(args.rig, args.link, loads=args.payloads, combine=args.combine,
                             amplitude_m=args.amplitude, duration_s=args.duration, seed=args.seed,
                             workers=args.workers, travel_m=args.travel_window,
-                            current_limit_a=args.current_limit_a, following_error_m=args.following_error_m)
+                            current_limit_a=args.current_limit_a, following_error_m=args.following_error_m,
+                            dask=getattr(args, "dask", None))
     except ValueError as e:
         raise UsageError(str(e)) from None
+
+
+def _check_dask(args: argparse.Namespace) -> Any:
+    """--dask ADDRESS, checked by connecting now: an unreachable scheduler is bad input (exit 2)."""
+    address = getattr(args, "dask", None)
+    if address is None:
+        return None
+    if args.link != "linked" and args.link != "lcm":
+        raise UsageError(f"--dask: the linked or LCM link only (got --link {args.link}: a CAN rig is one drive "
+                         "on one interface)")
+    from feedrig.distributed import connect
+
+    try:
+        connect(address).close()  # reachable now (the evaluator connects again when it starts)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    return address
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -350,19 +374,28 @@ def run(args: argparse.Namespace) -> int:
         top = ", ".join(f"{n} x {why}" for why, n in reasons.most_common(3))
         result["failure"] = (f"no feasible gain set: all {res.evaluations} trials were infeasible ({top}); "
                              "no gain files written")
-    write_tune_folder(out, args, result, res, payloads, before_traces, after_traces)
+    draw: list[Callable[[], Any]] = []
+    write_tune_folder(out, args, result, res, payloads, before_traces, after_traces, draw)
     if not feasible:
+        for f in draw:
+            f()
         if not args.json:
             emit(args, result, tune_text(result))
         raise RunFailed(result["failure"], result)
     emit(args, result, tune_text(result))
+    sys.stdout.flush()
+    for f in draw:  # the figures once the result is out
+        f()
     return 0
 
 
 def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any], res: Any,
-                      payloads: list[float], before: list[Any], after: list[Any]) -> list[str]:
+                      payloads: list[float], before: list[Any], after: list[Any],
+                      draw: list[Callable[[], Any]] | None = None) -> list[str]:
     """The run folder: run.json, result.json, history (CSV + JSON), generations.csv,
-    best gains (JSON, C header, DCF), figures and the before/after traces."""
+    best gains (JSON, C header, DCF), the before/after traces and, last, the figures
+    (none with ``args.no_plots``; with ``draw`` a list, their drawing functions are appended
+    to it instead, for the caller to run once it has printed the result)."""
     from feedrig.tuning_outputs import (
         c_header,
         dcf_full,
@@ -372,6 +405,7 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
         write_generations_csv,
         write_history_csv,
         write_json,
+        write_json_compact,
     )
 
     out.mkdir(parents=True, exist_ok=True)
@@ -392,7 +426,7 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
     write_json(put("run.json"), rec)
     files.append(EvalLog.NAME)
     write_history_csv(put("history.csv"), res, payloads)
-    write_json(put("history.json"), history_json(res))
+    write_json_compact(put("history.json"), history_json(res))
     write_generations_csv(put("generations.csv"), res.history)
     comment = (f"rig {result['rig']}, payloads {', '.join(f'{p:g}' for p in payloads)} kg ({result['combine']}), "
                f"{args.algorithm} seed {args.seed}, fitness {result['best_fitness']:.6g}")
@@ -402,28 +436,42 @@ def write_tune_folder(out: Path, args: argparse.Namespace, result: dict[str, Any
                                             "payloads_kg": payloads, "combine": result["combine"]})
         put("best_gains.h").write_text(c_header(res.best_gains, comment=comment))
         put("best_gains.dcf").write_text(dcf_full(res.best_gains, comment=comment))
-    plot_fitness_history(res.history, put("fitness.png"),
-                         title=f"{args.algorithm} on {result['rig']}: fitness per generation")
     if after:
-        b0, a0 = before[0], after[0]
-        bf, af = result["before"]["fitness"], result["best_fitness"]
-        if plot_step_traces({f"non-optimised (F={bf:.4g})": b0.trace, f"tuned (F={af:.4g})": a0.trace},
-                            out / "step_before_after.png",
-                            title=f"step {args.amplitude:g} m on {result['rig']}, {a0.payload_kg:g} kg"):
-            files.append("step_before_after.png")
         for label, lts in (("before", before), ("after", after)):
             for lt in lts:
                 if lt.trace is not None:
                     name = f"step_{label}.csv" if len(lts) == 1 else f"step_{label}_{lt.payload_kg:g}kg.csv"
                     lt.trace.to_csv(put(name))
-        if len(payloads) > 1:
-            if plot_step_traces({f"{lt.payload_kg:g} kg (F={lt.report['fitness']:.4g})": lt.trace for lt in after},
-                                out / "step_loads.png",
-                                title=f"tuned gains at each payload on {result['rig']}"):
-                files.append("step_loads.png")
+    # the figures last, once the result is written (matplotlib is imported only to draw them;
+    # --no-plots: none): result.json names the figures to come and is rewritten if one is not drawn
+    plots = not getattr(args, "no_plots", False)
+    figures: list[tuple[str, Callable[[], bool]]] = []
+    if plots:
+        def fitness_png() -> bool:
+            plot_fitness_history(res.history, out / "fitness.png",
+                                 title=f"{args.algorithm} on {result['rig']}: fitness per generation")
+            return True
+
+        figures.append(("fitness.png", fitness_png))
+    if plots and after and (before[0].trace is not None or after[0].trace is not None):
+        b0, a0 = before[0], after[0]
+        bf, af = result["before"]["fitness"], result["best_fitness"]
+        figures.append(("step_before_after.png", lambda: plot_step_traces(
+            {f"non-optimised (F={bf:.4g})": b0.trace, f"tuned (F={af:.4g})": a0.trace},
+            out / "step_before_after.png", title=f"step {args.amplitude:g} m on {result['rig']}, {a0.payload_kg:g} kg")))
+    if plots and after and len(payloads) > 1 and any(lt.trace is not None for lt in after):
+        figures.append(("step_loads.png", lambda: plot_step_traces(
+            {f"{lt.payload_kg:g} kg (F={lt.report['fitness']:.4g})": lt.trace for lt in after},
+            out / "step_loads.png", title=f"tuned gains at each payload on {result['rig']}")))
+    files += [name for name, _ in figures]
     path = put("result.json")
     result["files"] = files
     write_json(path, result)
+    if draw is not None:  # the caller draws them once it has printed the result
+        draw.extend(f for _, f in figures)
+    else:
+        for _, f in figures:
+            f()
     return files
 
 
