@@ -50,7 +50,7 @@ def _worker_rigset(spec: Any, threads: int) -> Any:
     """This Dask worker's rigs for ``spec`` (opened on first use, kept for the run)."""
     from distributed import get_worker
 
-    from feedrig.tuning import make_rigset
+    from feedrig.worker_rigs import make_rigset
 
     w = get_worker()
     cache = getattr(w, _ATTR, None)

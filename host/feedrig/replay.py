@@ -39,7 +39,6 @@ _SUFFIX_TYPES = {
     "SIM_REPLY": "lcmt_sim_reply", "RIG_INFO": "lcmt_rig_info", "SENSORS": "lcmt_sensors",
     "ACTUATION": "lcmt_actuation",
 }
-_MOVE_KINDS = {1: "step", 2: "sine", 3: "trapezoid", 4: "excite", 5: "scurve"}
 _GAIN_NAMES = ("ki", "ti_s", "kv", "tv_s", "kp")
 
 
@@ -105,12 +104,12 @@ class _Run:
         self.bad = 0
 
     def add(self, c: Any) -> None:
-        from feedrig.rig import _crc32_f64
+        from feedrig.rig import crc32_f64
 
         if int(c.code) != 0:
             return
         s = np.asarray(c.samples, dtype=np.float64)
-        if len(s) != int(c.count) or _crc32_f64(s) != int(c.crc32):
+        if len(s) != int(c.count) or crc32_f64(s) != int(c.crc32):
             self.bad += 1  # the live Rig re-requests such a chunk; a good copy may follow
             return
         self.chunks.setdefault(int(c.channel), {})[int(c.first)] = s
@@ -151,9 +150,10 @@ class _Run:
 
 def read_lcm_log(path: str | os.PathLike[str]) -> list[RecordedRun]:
     """The whole runs of an LCM event log (see the module's text)."""
-    from feedrig.links.lcm_link import load_types
+    from feedrig.links.lcm_link import load_types, move_kinds
 
     t = load_types()
+    kinds = {v: k for k, v in move_kinds(t).items()}  # lcmt_test_move.kind -> name, from the .lcm file
     types = {suffix: getattr(t, name) for suffix, name in _SUFFIX_TYPES.items()}
     p = Path(path)
     per_prefix: dict[str, dict[str, Any]] = {}
@@ -175,7 +175,7 @@ def read_lcm_log(path: str | os.PathLike[str]) -> list[RecordedRun]:
         elif suffix == "PARAM_WRITE":
             st["params"].update({str(k): float(v) for k, v in zip(msg.name, msg.value)})
         elif suffix == "TEST_MOVE":
-            st["test"] = {"kind": _MOVE_KINDS.get(int(msg.kind), f"kind {msg.kind}"),
+            st["test"] = {"kind": kinds.get(int(msg.kind), f"kind {msg.kind}"),
                           "amplitude_m": float(msg.amplitude_m), "duration_s": float(msg.duration_s)}
             for k in ("frequency_hz", "v_max_m_s", "a_max_m_s2", "j_max_m_s3"):
                 if getattr(msg, k):

@@ -58,6 +58,7 @@ from feedrig.rigset import (
     resolve_envelope,
 )
 from feedrig.rig import DEFAULT_CHANNELS, StepTest, resolve_rig
+from feedrig.worker_rigs import make_rigset
 
 __all__ = [
     "ALGORITHMS",
@@ -83,19 +84,12 @@ __all__ = [
 
 #: algorithm names of ``feedrig tune --algorithm``
 ALGORITHMS: tuple[str, ...] = ("aga", "aga-prose", "ga", "cmaes", "de")
+
+
 def _batch_supported(spec: RigSpec) -> bool:
     from feedrig.batch import supported
 
     return supported(spec)
-
-
-def make_rigset(spec: RigSpec) -> Any:
-    """The rigs of one process for the spec's objective."""
-    if spec.commissioning is None:
-        return RigSet(spec)
-    from feedrig.commissioning import CommissioningRigSet
-
-    return CommissioningRigSet(spec)
 
 
 # ---- worker processes ------------------------------------------------------------------

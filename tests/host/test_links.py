@@ -330,7 +330,7 @@ def test_rerequested_chunk(link: str, reference: dict[str, tuple[Trace, dict[str
                 bad = np.array(samples, copy=True)
                 bad.view(np.uint64)[7] ^= 1  # one bit flipped in transit
                 if crc is None:  # an in-process link sends no CRC: make it one that fails
-                    crc = (feedrig.rig._crc32_f64(samples) ^ 1)
+                    crc = (feedrig.rig.crc32_f64(samples) ^ 1)
                 return bad, crc
             return got
 
