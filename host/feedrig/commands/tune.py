@@ -4,9 +4,10 @@ inside a safety envelope, on one or several payloads, on several worker rigs."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from feedrig.cli import (RunFailed, UsageError, add_common, emit, float_option,
                          parse_float_list)
