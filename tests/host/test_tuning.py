@@ -326,7 +326,10 @@ def _same_run(a: object, b: object) -> None:
 def test_parallel_equals_serial_bit_for_bit(alg: str, loads: list[float] | None) -> None:
     runs = []
     for w in (1, 2, 3):  # 2: one worker per core here (pinned), 3: more processes than cores
-        with RigEvaluator("paper-flexible", workers=w, loads=loads, chunks_per_worker=3) as e:
+        # w > 1: the worker processes (native_batch=False; on the batch path the threads' share of
+        # the sets depends on the machine's load, tests/host/test_batch_eval.py compares the two)
+        with RigEvaluator("paper-flexible", workers=w, loads=loads, chunks_per_worker=3,
+                          native_batch=w == 1) as e:
             if w > 1:
                 e.wait_ready()
             runs.append(tune(e, alg, seed=5, population=10, generations=3))
