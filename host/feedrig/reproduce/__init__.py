@@ -37,15 +37,49 @@ The package: :mod:`~feedrig.reproduce.paper` (the paper's data), :mod:`~feedrig.
 
 from __future__ import annotations
 
-from feedrig.metrics import oscillation_pp, peak_overshoot, vibration_metrics
-from feedrig.reproduce.claims import monotone_up, optimiser_claims, payload_claims, sine_claims, step_claims
-from feedrig.reproduce.config import QUICK, ReproduceConfig, config_with, default_out_dir
-from feedrig.reproduce.facts import minimum_current_a, rig_facts
-from feedrig.reproduce.paper import ALG_LABELS, ALGORITHMS, GAIN_LABELS, GAIN_SETS, PAPER
-from feedrig.reproduce.report import payload_reasons, render_report
-from feedrig.reproduce.run import ReproduceInterrupted, reproduce, stderr_progress
-from feedrig.reproduce.studies import (check_optimisers, study_current_limit, study_optimisers, study_payload,
-                                       study_sine, study_step)
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names below, for type checkers; at run time each is imported on first use
+    from feedrig.metrics import oscillation_pp, peak_overshoot, vibration_metrics
+    from feedrig.reproduce.claims import monotone_up, optimiser_claims, payload_claims, sine_claims, step_claims
+    from feedrig.reproduce.config import QUICK, ReproduceConfig, config_with, default_out_dir
+    from feedrig.reproduce.facts import minimum_current_a, rig_facts
+    from feedrig.reproduce.paper import ALG_LABELS, ALGORITHMS, GAIN_LABELS, GAIN_SETS, PAPER
+    from feedrig.reproduce.report import payload_reasons, render_report
+    from feedrig.reproduce.run import ReproduceInterrupted, reproduce, stderr_progress
+    from feedrig.reproduce.studies import (check_optimisers, study_current_limit, study_optimisers, study_payload,
+                                           study_sine, study_step)
+
+#: public name -> the module that defines it. Imported when first asked for (PEP 562): the CLI
+#: builds `feedrig reproduce`'s options from .config without loading the studies (scipy.stats)
+#: or the figures, so every `feedrig` command starts without them.
+_WHERE: dict[str, str] = {
+    **dict.fromkeys(("oscillation_pp", "peak_overshoot", "vibration_metrics"), "feedrig.metrics"),
+    **dict.fromkeys(("monotone_up", "optimiser_claims", "payload_claims", "sine_claims", "step_claims"),
+                    "feedrig.reproduce.claims"),
+    **dict.fromkeys(("QUICK", "ReproduceConfig", "config_with", "default_out_dir"), "feedrig.reproduce.config"),
+    **dict.fromkeys(("minimum_current_a", "rig_facts"), "feedrig.reproduce.facts"),
+    **dict.fromkeys(("ALG_LABELS", "ALGORITHMS", "GAIN_LABELS", "GAIN_SETS", "PAPER"), "feedrig.reproduce.paper"),
+    **dict.fromkeys(("payload_reasons", "render_report"), "feedrig.reproduce.report"),
+    **dict.fromkeys(("ReproduceInterrupted", "reproduce", "stderr_progress"), "feedrig.reproduce.run"),
+    **dict.fromkeys(("check_optimisers", "study_current_limit", "study_optimisers", "study_payload", "study_sine",
+                     "study_step"), "feedrig.reproduce.studies"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "ReproduceInterrupted",
