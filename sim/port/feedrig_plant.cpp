@@ -261,10 +261,7 @@ class PlantNode {
   }
 
   void on_actuation(const lcm::ReceiveBuffer* rb, const std::string& chan) {
-    if (in_.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_actuation");
-      return;
-    }
+    if (!decoded(rb, chan, in_)) return;
     ++actuation_received_;
     const lcmt_actuation& m = in_;
     if (!running_ || got_ || m.epoch != epoch_ || m.run_id != run_id_ || m.tick < awaited_) {
@@ -297,10 +294,7 @@ class PlantNode {
 
   void on_control(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_sim_control m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sim_control");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     const bool busy = running_ || run_pending_;
     switch (m.op) {
       case lcmt_sim_control::RESET:
@@ -440,11 +434,19 @@ class PlantNode {
     pub_.publish(ch_rig_info_, m);
   }
 
-  void undecodable(const std::string& chan, uint32_t size, const char* type) {
+  // rb decoded into m, or false once it is counted and refused (undecodable).
+  template <class M>
+  bool decoded(const lcm::ReceiveBuffer* rb, const std::string& chan, M& m) {
+    std::string why;
+    if (lcmport::decode(rb, chan, m, why)) return true;
+    undecodable(why);
+    return false;
+  }
+
+  // A message that does not decode: counted, and refused with a reason.
+  void undecodable(const std::string& reason) {
     ++decode_errors_;
     ++requests_refused_;
-    const std::string reason = "message: " + std::to_string(size) + " bytes on channel " + chan +
-                               " do not decode as " + type + " (wrong type, truncated or corrupt); ignored";
     reply(-1, 0, lcmt_sim_reply::REFUSED, false, lcmport::kCodeBadArgument, reason);
     if (!opt_.quiet) std::fprintf(stderr, "%s: %s\n", kProg, reason.c_str());
   }

@@ -347,6 +347,21 @@ inline rt::Setup apply_rt_priority(const char* prog, const Options& o) {
   return rt::apply(prog, o.rt_priority, o.realtime_hz > 0.0, o.rt.cpu, o.quiet);
 }
 
+// ---- a received message --------------------------------------------------------------
+
+// The LCM package of lcm_types/*.lcm (their `package` line).
+inline constexpr const char* kTypesPackage = "feedrig_lcm";
+
+// Decodes rb into m. False when it does not decode, with `why` set to the reason both
+// programs give (the caller counts it and refuses it: FR_E_ARG / kCodeBadArgument).
+template <class M>
+bool decode(const lcm::ReceiveBuffer* rb, const std::string& chan, M& m, std::string& why) {
+  if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) >= 0) return true;
+  why = "message: " + std::to_string(rb->data_size) + " bytes on channel " + chan + " do not decode as " +
+        kTypesPackage + "." + M::getTypeName() + " (wrong type, truncated or corrupt); ignored";
+  return false;
+}
+
 // Opens LCM or exits 3 with a message that points at the multicast route.
 inline void check_lcm(lcm::LCM& lcm, const char* prog, const std::string& url) {
   if (!lcm.good()) {

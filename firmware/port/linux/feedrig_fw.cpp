@@ -146,10 +146,7 @@ class FirmwareNode {
 
   void on_sensors(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     const int64_t rx = mono_ns();
-    if (sensors_.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sensors");
-      return;
-    }
+    if (!decoded(rb, chan, sensors_)) return;
     const lcmt_sensors& m = sensors_;
     ++sensors_received_;
     if (!have_epoch_ || m.epoch != epoch_) {  // plant reset: tick numbering restarts
@@ -274,10 +271,7 @@ class FirmwareNode {
   // The plant ended a run (DONE): nothing more is coming.
   void on_sim_reply(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_sim_reply m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_sim_reply");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     if (m.kind == lcmt_sim_reply::DONE && m.op == lcmt_sim_control::RUN && m.request_id == run_id_) {
       in_run_ = false;
       feedback_expected_ = false;  // the plant says the run is over: no more samples
@@ -296,10 +290,7 @@ class FirmwareNode {
 
   void on_param_write(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_param_write m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_param_write");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     ++requests_handled_;
     std::vector<std::pair<std::string, double>> values;
     values.reserve(static_cast<size_t>(m.num_params));
@@ -340,10 +331,7 @@ class FirmwareNode {
 
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_drive_command m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_drive_command");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     ++requests_handled_;
     switch (m.command) {
       case lcmt_drive_command::ENABLE:
@@ -404,10 +392,7 @@ class FirmwareNode {
 
   void on_test_move(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_test_move m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_test_move");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     ++requests_handled_;
     fr_move_t mv{};
     switch (m.kind) {
@@ -431,10 +416,7 @@ class FirmwareNode {
 
   void on_trace_arm(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_trace_arm m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_trace_arm");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     ++requests_handled_;
     Refusal r;
     if (m.decimation < 1 || m.pre_trigger < 0 || m.length < 1) {
@@ -452,10 +434,7 @@ class FirmwareNode {
 
   void on_trace_request(const lcm::ReceiveBuffer* rb, const std::string& chan) {
     lcmt_trace_request m{};
-    if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) < 0) {
-      undecodable(chan, rb->data_size, "feedrig_lcm.lcmt_trace_request");
-      return;
-    }
+    if (!decoded(rb, chan, m)) return;
     ++requests_handled_;
     lcmt_trace_chunk& c = chunk_;
     c.utime = wall_us();
@@ -585,15 +564,23 @@ class FirmwareNode {
     pub_.publish(ch_status_, m);
   }
 
+  // rb decoded into m, or false once it is counted and refused (undecodable).
+  template <class M>
+  bool decoded(const lcm::ReceiveBuffer* rb, const std::string& chan, M& m) {
+    std::string why;
+    if (lcmport::decode(rb, chan, m, why)) return true;
+    undecodable(chan, why);
+    return false;
+  }
+
   // A message that does not decode: counted, and refused with a reason.
-  void undecodable(const std::string& chan, uint32_t size, const char* type) {
+  void undecodable(const std::string& chan, const std::string& why) {
     ++decode_errors_;
     ++requests_refused_;
     Refusal r;
     r.code = FR_E_ARG;
     r.param = "message";
-    r.reason = "message: " + std::to_string(size) + " bytes on channel " + chan +
-               " do not decode as " + type + " (wrong type, truncated or corrupt); ignored";
+    r.reason = why;
     if (chan == opt_.prefix + "PARAM_WRITE") {
       lcmt_param_ack a{};
       a.utime = wall_us();
