@@ -29,12 +29,10 @@ class LinkedRig {
   //
   // In the Python module and linked_bench, which are linked with LTO, the
   // tick (fr_axis_step, Plant::sense and Plant::step) is inlined into this
-  // loop (cmake/FeedrigTickLto.cmake): 506 -> 455 instructions per tick on
-  // paper-rigid, linked_bench 57.6 -> 50.1 ns (one A/B). Code layout: the loop, Plant::step
+  // loop (cmake/FeedrigTickLto.cmake). Code layout: the loop, Plant::step
   // and fr_axis_step are "hot" functions, which GCC places together in that
   // (link) order, and this one starts a page, so code added elsewhere does not
-  // move the loop. On the 2-core AMD EPYC (Zen) machine this was measured on,
-  // layout alone had moved the same loop between 67 and 92 ns per tick.
+  // move the loop (the measurements behind both: README, "Performance").
   [[gnu::hot, gnu::aligned(4096)]] std::uint32_t run_ticks(std::uint32_t n, bool stop_on_fault);
 
   // One test move from rest, in the order every link's host runs it

@@ -176,8 +176,8 @@ py::dict trace_info_dict(LinkedRig& r) {
   return d;
 }
 
-// What Rig.run reads back after a test in process, as plain values (a dict
-// each for the status and the trace info were about 5 us of a 0.17 ms test):
+// What Rig.run reads back after a test in process, as plain values (building a
+// dict each for the status and the trace info cost a measurable part of a test):
 // (trace state, samples captured, first tick, trigger tick, pre-trigger samples,
 //  decimation, fault names, first fault name or None, limit event names); the
 // fields of those names in status() and trace_info().
