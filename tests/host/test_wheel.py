@@ -55,13 +55,31 @@ def test_the_two_pyproject_files_declare_the_same_package(repo_root: Path) -> No
     assert feedrig.__version__ == top["version"]
 
 
+def _build_compilers(repo_root: Path) -> dict[str, str]:
+    """CC and CXX as the checkout's build tree was configured with (scripts/setup.sh lets CMake
+    pick them: /usr/bin/cc and /usr/bin/c++ on Debian, where scikit-build-core's configure picks
+    gcc and g++). ccache hashes the compiler's name, so the wheel's tree must name the same ones
+    to be served build/'s objects."""
+    cache = repo_root / os.environ.get("FEEDRIG_BUILD_DIR", "build") / "CMakeCache.txt"
+    out: dict[str, str] = {}
+    if cache.is_file():
+        for line in cache.read_text().splitlines():
+            for key, var in (("CMAKE_C_COMPILER:FILEPATH=", "CC"), ("CMAKE_CXX_COMPILER:FILEPATH=", "CXX")):
+                if line.startswith(key) and Path(line[len(key):]).is_file():
+                    out[var] = line[len(key):]
+    return out
+
+
 @pytest.fixture(scope="module")
 def wheel(repo_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     dist = tmp_path_factory.mktemp("dist")
     env = {**os.environ, "CMAKE_BUILD_PARALLEL_LEVEL": os.environ.get("CMAKE_BUILD_PARALLEL_LEVEL", "2")}
     if shutil.which("ccache") and "CMAKE_CXX_COMPILER_LAUNCHER" not in env:
-        # as scripts/setup.sh configures build/ (CCACHE_BASEDIR, if any, from the environment for both)
+        # as scripts/setup.sh configures build/ (CCACHE_BASEDIR, if any, from the environment for both),
+        # with build/'s compilers (a new build-wheel/ takes them; an existing one keeps its own)
         env.update(CMAKE_C_COMPILER_LAUNCHER="ccache", CMAKE_CXX_COMPILER_LAUNCHER="ccache")
+        for var, path in _build_compilers(repo_root).items():
+            env.setdefault(var, path)
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-build-isolation", "--no-deps", "-q",
                         "--disable-pip-version-check", "-w", str(dist), "-C", f"build-dir={WHEEL_BUILD_DIR}", "."],
                        cwd=repo_root, env=env, capture_output=True, text=True, timeout=3000)
