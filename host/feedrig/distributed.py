@@ -17,7 +17,7 @@ with its native module importable (docs/tuning.md, "On a Dask cluster").
 from __future__ import annotations
 
 import threading
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from feedrig.optim import EvalResult, Gains
 
@@ -46,11 +46,9 @@ def connect(address: str) -> Any:
         raise ValueError(f"--dask: cannot reach a Dask scheduler at {address!r} ({type(e).__name__}: {e})") from None
 
 
-def _worker_rigset(spec: Any, threads: int) -> Any:
-    """This Dask worker's rigs for ``spec`` (opened on first use, kept for the run)."""
+def _worker_rigset(spec: Any, threads: int, make_rigset: Callable[[Any], Any]) -> Any:
+    """This Dask worker's rigs for ``spec`` (opened on first use by ``make_rigset``, kept for the run)."""
     from distributed import get_worker
-
-    from feedrig.tuning import make_rigset
 
     w = get_worker()
     cache = getattr(w, _ATTR, None)
@@ -71,9 +69,10 @@ def _worker_rigset(spec: Any, threads: int) -> Any:
     return entry
 
 
-def _score_chunk(spec: Any, threads: int, gains: list[Gains]) -> tuple[list[EvalResult], int]:
+def _score_chunk(spec: Any, threads: int, gains: list[Gains],
+                 make_rigset: Callable[[Any], Any]) -> tuple[list[EvalResult], int]:
     """A chunk's results on this worker, and the rig runs it took."""
-    rs, nb, lock = _worker_rigset(spec, threads)
+    rs, nb, lock = _worker_rigset(spec, threads, make_rigset)
     with lock:  # one chunk at a time on a worker's rigs
         before = rs.runs + (nb.runs if nb is not None else 0)
         if nb is not None:
@@ -94,10 +93,14 @@ def _close_spec(spec: Any, dask_worker: Any = None) -> bool:
 class DaskEvaluator:
     """Score batches of gain sets for one run (``spec``, a ``feedrig.rigset.RigSpec``) on the
     cluster behind ``client``: chunks of ``chunk`` gain sets (default: the batch split evenly
-    over the workers' threads), ``threads`` native threads per chunk on the linked rig."""
+    over the workers' threads), ``threads`` native threads per chunk on the linked rig.
+    ``make_rigset`` opens a worker's rigs for the spec (``feedrig.tuning.make_rigset``: a module
+    function, so it travels to the workers by name, and this module does not import the tuner)."""
 
-    def __init__(self, client: Any, spec: Any, *, threads: int = 1, chunk: int | None = None) -> None:
+    def __init__(self, client: Any, spec: Any, make_rigset: Callable[[Any], Any], *, threads: int = 1,
+                 chunk: int | None = None) -> None:
         self.client = client
+        self.make_rigset = make_rigset
         self.spec = spec
         self.threads = max(1, int(threads))
         self.chunk = chunk
@@ -114,7 +117,7 @@ class DaskEvaluator:
             return []
         k = self.chunk or max(1, -(-len(todo) // self.workers()))
         parts = [todo[i:i + k] for i in range(0, len(todo), k)]
-        futs = [self.client.submit(_score_chunk, self.spec, self.threads, p, pure=False) for p in parts]
+        futs = [self.client.submit(_score_chunk, self.spec, self.threads, p, self.make_rigset, pure=False) for p in parts]
         out: list[EvalResult] = []
         for res, runs in self.client.gather(futs):
             out.extend(res)

@@ -105,12 +105,12 @@ class _Run:
         self.bad = 0
 
     def add(self, c: Any) -> None:
-        from feedrig.rig import _crc32_f64
+        from feedrig.rig import crc32_f64
 
         if int(c.code) != 0:
             return
         s = np.asarray(c.samples, dtype=np.float64)
-        if len(s) != int(c.count) or _crc32_f64(s) != int(c.crc32):
+        if len(s) != int(c.count) or crc32_f64(s) != int(c.crc32):
             self.bad += 1  # the live Rig re-requests such a chunk; a good copy may follow
             return
         self.chunks.setdefault(int(c.channel), {})[int(c.first)] = s

@@ -521,14 +521,14 @@ class Rig:
                 continue
             samples, crc = r
             # crc None: an in-process link, where no bytes crossed a transport
-            if len(samples) == count and (crc is None or _crc32_f64(samples) == crc):
+            if len(samples) == count and (crc is None or crc32_f64(samples) == crc):
                 return samples
             last = f"chunk {first}+{count} of channel {channel}: CRC or length mismatch"
             log.info("trace: %s; asking again", last)
         raise TraceError(f"trace: {last} after {self.RETRIES} re-requests")
 
 
-def _crc32_f64(samples: FloatArray) -> int:
+def crc32_f64(samples: FloatArray) -> int:
     return zlib.crc32(np.ascontiguousarray(samples, dtype="<f8").tobytes()) & 0xFFFFFFFF
 
 

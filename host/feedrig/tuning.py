@@ -380,7 +380,7 @@ class RigEvaluator:
                 from feedrig.distributed import DaskEvaluator, connect
 
                 client = connect(self.dask) if isinstance(self.dask, str) else self.dask
-                self._dask = DaskEvaluator(client, self.spec, threads=1)
+                self._dask = DaskEvaluator(client, self.spec, make_rigset, threads=1)
                 self._dask_owned = isinstance(self.dask, str)
             return
         if self.native_batch:

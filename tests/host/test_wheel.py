@@ -81,8 +81,8 @@ def test_the_wheel_holds_the_native_parts_and_the_files(wheel: Path) -> None:
             "feedrig/share/feedrig/rigs/realistic.toml", "feedrig/share/feedrig/canopen/feedrig-drive.eds",
             "feedrig/share/feedrig/can/feedrig.dbc", "feedrig/share/feedrig/can/feedrig-classic.dbc",
             "feedrig/share/feedrig/lcm_types/lcmt_sensors.lcm",
-            "feedrig/share/feedrig/lcm_types/python/feedrig/__init__.py",
-            "feedrig/share/feedrig/lcm_types/python/feedrig/lcmt_trace_chunk.py",
+            "feedrig/share/feedrig/lcm_types/python/feedrig_lcm/__init__.py",
+            "feedrig/share/feedrig/lcm_types/python/feedrig_lcm/lcmt_trace_chunk.py",
             "feedrig/share/feedrig/modelica/Fig8Control.mo",
             "feedrig/lib/cmake/feedrig/feedrigConfig.cmake", "feedrig/include/feedrig/fr_plant.h"]
     missing = [n for n in need if n not in names]

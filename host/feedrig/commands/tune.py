@@ -4,6 +4,7 @@ inside a safety envelope, on one or several payloads, on several worker rigs."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
