@@ -12,7 +12,15 @@ from .aga import (
     segment_crossover,
     sigmoid_s,
 )
-from .base import GenerationRecord, LoopOptimiser, OptimResult, Optimiser, PopulationOptimiser
+from .base import (
+    GenerationRecord,
+    LoopOptimiser,
+    OptimiserContractError,
+    OptimResult,
+    Optimiser,
+    PopulationOptimiser,
+    check_optimiser,
+)
 from .baselines import CMAES, DifferentialEvolution, matched_budget
 from .evaluator import (
     EvalCache,
@@ -47,12 +55,14 @@ __all__ = [
     "LoopOptimiser",
     "OptimResult",
     "Optimiser",
+    "OptimiserContractError",
     "PAPER_TABLE3",
     "PopulationOptimiser",
     "Progress",
     "TuneInterrupted",
     "TuneResult",
     "VARIANTS",
+    "check_optimiser",
     "contiguous_segments",
     "crossover_probability",
     "matched_budget",

@@ -171,6 +171,9 @@ class AGAConfig:
     replace_fraction: float = 0.2
     target_fitness: float | None = None
     max_evaluations: int | None = None
+    #: with ``max_evaluations``: end at the last whole generation that fits (the paper study's
+    #: rule, ``feedrig reproduce``) instead of using the budget exactly (the last one cut short)
+    whole_generations: bool = False
 
     def __post_init__(self) -> None:
         _check_variant(self.variant)
@@ -232,6 +235,7 @@ class AGA(PopulationOptimiser):
             max_generations=cfg.generations,
             target_fitness=cfg.target_fitness,
             max_evaluations=cfg.max_evaluations,
+            whole_generations=cfg.whole_generations,
         )
         self.config = cfg
         self.name = cfg.variant

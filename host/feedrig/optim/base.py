@@ -23,6 +23,8 @@ __all__ = [
     "LoopOptimiser",
     "PopulationOptimiser",
     "GeneKey",
+    "OptimiserContractError",
+    "check_optimiser",
 ]
 
 GeneKey = tuple[float, ...]
@@ -89,6 +91,78 @@ class LoopOptimiser(Protocol):
     def result(self) -> OptimResult: ...
 
 
+class OptimiserContractError(TypeError):
+    """An object given as an optimiser that does not meet the optimiser contract
+    (docs/tuning.md, "The optimiser contract"); the message names what is missing."""
+
+
+#: the attributes every optimiser has: (name, what it must be)
+_CONTRACT_ATTRIBUTES: tuple[tuple[str, str], ...] = (
+    ("name", "str"),
+    ("space", "GainSpace"),
+    ("history", "list of GenerationRecord"),
+    ("stop_reason", "str"),
+    ("max_generations", "int or None"),
+    ("result", "OptimResult (a property)"),
+)
+_ASK_TELL: tuple[str, ...] = ("ask", "tell", "should_stop")
+
+
+def _label(opt: object) -> str:
+    name = getattr(opt, "name", None)
+    cls = type(opt).__qualname__
+    return f"{name!r} ({cls})" if isinstance(name, str) and name else cls
+
+
+def check_optimiser(opt: object) -> None:
+    """Raise :class:`OptimiserContractError` naming every attribute or method of the
+    optimiser contract that ``opt`` lacks (or has of the wrong kind): ``name`` (str),
+    ``space`` (GainSpace), ``history`` (list), ``stop_reason`` (str), ``max_generations``
+    (int or None), ``result`` and either ``ask()``, ``tell(fitnesses)`` and
+    ``should_stop()`` (an ask/tell optimiser) or ``run_loop(batch_fitness,
+    on_generation)`` (one that runs its own loop); ``max_evaluations``, when present, an
+    int >= 1 or None. Reads the attributes without calling ``result``."""
+    import inspect
+
+    problems: list[str] = []
+    for attr, what in _CONTRACT_ATTRIBUTES:
+        try:
+            v = inspect.getattr_static(opt, attr)
+        except AttributeError:
+            problems.append(f"attribute {attr!r} ({what})")
+            continue
+        if attr == "result":
+            continue
+        v = getattr(opt, attr)
+        if attr == "name":
+            ok = isinstance(v, str) and bool(v)
+        elif attr == "space":
+            ok = isinstance(v, GainSpace)
+        elif attr == "history":
+            ok = isinstance(v, list)
+        elif attr == "stop_reason":
+            ok = isinstance(v, str)
+        else:
+            ok = v is None or (isinstance(v, (int, np.integer)) and not isinstance(v, bool))
+        if not ok:
+            problems.append(f"attribute {attr!r} must be a {what} (got {type(v).__name__})")
+    if hasattr(opt, "max_evaluations"):
+        me = getattr(opt, "max_evaluations")
+        if me is not None and (not isinstance(me, (int, np.integer)) or isinstance(me, bool) or me < 1):
+            problems.append(f"attribute 'max_evaluations' must be an int >= 1 or None (got {me!r})")
+    loop = callable(getattr(opt, "run_loop", None))
+    if not loop:
+        absent = [m for m in _ASK_TELL if not callable(getattr(opt, m, None))]
+        if absent:
+            sig = {"ask": "ask()", "tell": "tell(fitnesses)", "should_stop": "should_stop()"}
+            problems.append("method " + ", ".join(sig[m] for m in absent)
+                            + " (or run_loop(batch_fitness, on_generation) instead of ask/tell/should_stop)")
+    if problems:
+        raise OptimiserContractError(
+            f"optimiser {_label(opt)} does not meet the optimiser contract (docs/tuning.md, "
+            f"'The optimiser contract'): missing or wrong: {'; '.join(problems)}")
+
+
 def _check_optional_positive_int(name: str, v: int | None) -> None:
     if v is not None and (not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1):
         raise ValueError(f"{name} must be an integer >= 1 or None (got {v!r})")
@@ -103,9 +177,13 @@ class PopulationOptimiser(ABC):
     per generation); ``tell()`` takes their fitnesses in the same order.
 
     Stopping: after ``max_generations`` generations following the initial one
-    (generation 0), at ``target_fitness``, or when the next generation could
-    exceed ``max_evaluations`` (it never is exceeded: a generation asks for at
-    most ``batch_size`` evaluations).
+    (generation 0), at ``target_fitness``, or at ``max_evaluations``: once it is
+    spent (the driver, :func:`~feedrig.optim.run_optimiser`, scores of the last
+    generation only what fits, so the budget is used exactly), or, with
+    ``whole_generations``, as soon as the next generation could exceed it (every
+    generation is scored whole, and the run may end short of the budget: the
+    paper study's rule, kept by ``feedrig reproduce``). Either way the stop reason
+    is ``"evaluation budget"``.
     """
 
     name: str = "population"
@@ -118,6 +196,7 @@ class PopulationOptimiser(ABC):
         max_generations: int | None,
         target_fitness: float | None,
         max_evaluations: int | None,
+        whole_generations: bool = False,
     ) -> None:
         if not isinstance(space, GainSpace):
             raise ValueError(f"space must be a GainSpace (got {type(space).__name__})")
@@ -138,6 +217,7 @@ class PopulationOptimiser(ABC):
         self.max_generations = None if max_generations is None else int(max_generations)
         self.target_fitness = target_fitness
         self.max_evaluations = max_evaluations
+        self.whole_generations = bool(whole_generations)
         self.history: list[GenerationRecord] = []
         self.stop_reason = ""
         self.evaluations = 0
@@ -222,9 +302,9 @@ class PopulationOptimiser(ABC):
             reason = "target fitness reached"
         elif self.max_generations is not None and self.generation > self.max_generations:
             reason = "generation limit"
-        elif (
-            self.max_evaluations is not None
-            and self.evaluations + self.batch_size > self.max_evaluations
+        elif self.max_evaluations is not None and (
+            self.evaluations + (self.batch_size if self.whole_generations else 0) > self.max_evaluations
+            or self.evaluations >= self.max_evaluations
         ):
             reason = "evaluation budget"
         else:

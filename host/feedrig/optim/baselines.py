@@ -63,6 +63,7 @@ class CMAES(PopulationOptimiser):
         max_generations: int | None = None,
         max_evaluations: int | None = None,
         target_fitness: float | None = None,
+        whole_generations: bool = False,
     ) -> None:
         import cma  # local: only the baselines need it
 
@@ -80,6 +81,7 @@ class CMAES(PopulationOptimiser):
             max_generations=max_generations,
             target_fitness=target_fitness,
             max_evaluations=max_evaluations,
+            whole_generations=whole_generations,
         )
         self.name = "cmaes"
         start = self._rng.random(space.dim) if x0 is None else np.asarray(x0, dtype=np.float64)
@@ -129,8 +131,10 @@ class DifferentialEvolution:
 
     Population ``popsize * 5`` (default 10 * 5 = 50, as the AGA); ``generations``
     iterations after the initial population; with ``max_evaluations`` the
-    iterations are capped at ``max_evaluations // (popsize*5) - 1`` so the
-    budget is never exceeded.  ``tol = atol = 0`` by default so DE does not
+    iterations are capped at ``ceil(max_evaluations / (popsize*5)) - 1``: the
+    driver (:func:`~feedrig.optim.run_optimiser`) scores of the last one only what
+    fits, so the budget is used exactly (``whole_generations``: at
+    ``max_evaluations // (popsize*5) - 1``, whole generations only).  ``tol = atol = 0`` by default so DE does not
     stop early on its own convergence test (it still does when its population
     energies are all equal).  History: generation 0 is the initial population,
     then one record per iteration from scipy's callback (mean over the
@@ -150,6 +154,7 @@ class DifferentialEvolution:
         mutation: float | tuple[float, float] = (0.5, 1.0),
         recombination: float = 0.7,
         tol: float = 0.0,
+        whole_generations: bool = False,
     ) -> None:
         if not isinstance(space, GainSpace):
             raise ValueError(f"space must be a GainSpace (got {type(space).__name__})")
@@ -164,12 +169,13 @@ class DifferentialEvolution:
         self.popsize = popsize
         maxiter = generations
         if max_evaluations is not None:
-            cap = max_evaluations // self.members - 1
-            if cap < 0:
+            if max_evaluations < self.members:
                 raise ValueError(
                     f"max_evaluations must be >= the population size {self.members} "
                     f"(got {max_evaluations})"
                 )
+            per = self.members
+            cap = (max_evaluations // per if whole_generations else -(-max_evaluations // per)) - 1
             maxiter = min(maxiter, cap)
         self.max_generations: int | None = maxiter
         self.max_evaluations = max_evaluations

@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, Sequence
 from numpy.typing import ArrayLike
 
 from ..metrics import step_metrics
-from .base import GenerationRecord, LoopOptimiser, Optimiser
+from .base import GenerationRecord, LoopOptimiser, Optimiser, OptimiserContractError, check_optimiser
 from .cache import EvalCache
 from .space import Gains
 
@@ -112,14 +112,40 @@ class TuneInterrupted(KeyboardInterrupt):
         self.signum = int(getattr(cause, "signum", 2))
 
 
+class _BudgetSpent(BaseException):
+    """Raised through a loop optimiser's own loop once the budget is spent (a BaseException,
+    so an ``except Exception`` in that loop does not swallow it)."""
+
+
 class _Driver:
-    def __init__(self, evaluate_batch: EvaluateBatch, cache: EvalCache[Gains, EvalResult]) -> None:
+    def __init__(self, evaluate_batch: EvaluateBatch, cache: EvalCache[Gains, EvalResult],
+                 budget: int | None, name: str) -> None:
         self.evaluate_batch = evaluate_batch
         self.cache = cache
+        self.budget = budget
+        self.name = name
         self.records: list[EvalRecord] = []
         self.generation = 0
+        #: the evaluations of a batch cut short by the budget (scored, never told to the optimiser)
+        self.cut: list[EvalRecord] | None = None
 
-    def batch(self, gains: list[Gains]) -> list[EvalResult]:
+    def batch(self, gains: Sequence[Gains]) -> list[EvalResult] | None:
+        """The results of ``gains``; None when the budget leaves room for only part of the gain
+        sets this run has not scored yet: the first that fit are scored (``cut``), the rest not."""
+        gains = list(gains)
+        for i, g in enumerate(gains):
+            if not isinstance(g, Gains):
+                raise OptimiserContractError(
+                    f"optimiser {self.name!r}: the gain sets it asks for must be Gains objects "
+                    f"(item {i} is a {type(g).__name__})")
+        if self.budget is not None:
+            new = self.cache.missing(gains)
+            left = self.budget - len(self.records)
+            if len(new) > left:
+                before = len(self.records)
+                self.cache.resolve(new[:max(left, 0)], self._evaluate)
+                self.cut = self.records[before:]
+                return None
         out, _ = self.cache.resolve(gains, self._evaluate)
         return out
 
@@ -141,22 +167,48 @@ class _Driver:
         return results
 
 
+def _check_budget(budget: object) -> int | None:
+    if budget is None:
+        return None
+    if not isinstance(budget, int) or isinstance(budget, bool) or budget < 1:
+        raise ValueError(f"max_evaluations must be an integer >= 1 or None (got {budget!r})")
+    return int(budget)
+
+
 def run_optimiser(
     optimiser: Optimiser | LoopOptimiser,
     evaluate_batch: EvaluateBatch,
     *,
     progress: Callable[[Progress], None] | None = None,
     cache: EvalCache[Gains, EvalResult] | None = None,
+    max_evaluations: int | None = None,
 ) -> TuneResult:
     """Drive ``optimiser`` to its stop and return the ``TuneResult``.
+
+    The optimiser is checked first against the optimiser contract
+    (:func:`~feedrig.optim.base.check_optimiser`; docs/tuning.md, "The optimiser
+    contract"): an :class:`OptimiserContractError` names what it lacks.
 
     ``evaluations`` and the history's ``evaluations`` count actual calls for a
     gain set (cache hits excluded).  ``progress`` is called after each
     generation with a ``Progress``.
+
+    The budget -- ``max_evaluations``, else the optimiser's own ``max_evaluations``
+    attribute, else none -- is held here, exactly, for every algorithm: never more
+    evaluations than the budget. A batch that does not fit whole is cut: the first
+    gain sets this run has not scored that fit are scored (in the order asked; they
+    are in ``records`` and in a last ``GenerationRecord``), the rest not, the
+    optimiser is not told (it needs every fitness of its batch), the run ends with
+    stop reason ``"evaluation budget"`` and its best is the best of the optimiser's
+    and of that last part. A run that ends before the budget is spent ended by the
+    optimiser's own choice, its ``stop_reason`` says which.
     """
-    driver = _Driver(evaluate_batch, EvalCache() if cache is None else cache)
+    check_optimiser(optimiser)
+    name = str(optimiser.name)
+    budget = _check_budget(max_evaluations if max_evaluations is not None
+                           else getattr(optimiser, "max_evaluations", None))
+    driver = _Driver(evaluate_batch, EvalCache() if cache is None else cache, budget, name)
     history: list[GenerationRecord] = []
-    name = getattr(optimiser, "name", type(optimiser).__name__)
     max_gen = getattr(optimiser, "max_generations", None)
 
     def on_generation(rec: GenerationRecord) -> None:
@@ -169,17 +221,31 @@ def run_optimiser(
                          rec.mean_fitness)
             )
 
+    def loop_batch(gains: list[Gains]) -> list[float]:
+        res = driver.batch(gains)
+        if res is None:
+            raise _BudgetSpent()
+        return [r.fitness for r in res]
+
     try:
-        if isinstance(optimiser, LoopOptimiser) and hasattr(optimiser, "run_loop"):
-            optimiser.run_loop(
-                lambda gains: [r.fitness for r in driver.batch(gains)], on_generation
-            )
+        if callable(getattr(optimiser, "run_loop", None)):
+            try:
+                optimiser.run_loop(loop_batch, on_generation)
+            except _BudgetSpent:
+                pass
         else:
             opt: Optimiser = optimiser  # type: ignore[assignment]
             while not opt.should_stop():
                 asked = opt.ask()
                 results = driver.batch(asked)
+                if results is None:  # the budget is spent inside this batch
+                    break
+                n_hist = len(opt.history)
                 opt.tell([r.fitness for r in results])
+                if len(opt.history) != n_hist + 1 or not isinstance(opt.history[-1], GenerationRecord):
+                    raise OptimiserContractError(
+                        f"optimiser {name!r}: tell() must append one GenerationRecord to history "
+                        f"(history went from {n_hist} to {len(opt.history)} entries)")
                 on_generation(opt.history[-1])
     except KeyboardInterrupt as e:
         if isinstance(e, TuneInterrupted):
@@ -193,14 +259,31 @@ def run_optimiser(
             best_fitness=best.fitness if best is not None else 0.0, evaluations=len(driver.records),
             history=list(history), records=list(driver.records), stop_reason="interrupted"), e) from e
     res = optimiser.result
+    if not (hasattr(res, "best_gains") and hasattr(res, "best_fitness")):
+        raise OptimiserContractError(
+            f"optimiser {name!r}: result must be an OptimResult (best_gains, best_fitness, generations, "
+            f"evaluations; got {type(res).__name__})")
+    best_gains, best_fitness = res.best_gains, float(res.best_fitness)
+    stop_reason = str(optimiser.stop_reason)
+    if driver.cut is not None:  # the budget ended the run inside a batch
+        stop_reason = "evaluation budget"
+        part = driver.cut
+        top = max(part, key=lambda r: r.fitness, default=None)
+        if top is not None and top.fitness > best_fitness:
+            best_gains, best_fitness = top.gains, top.fitness
+        if part:
+            prev = history[-1].best_fitness if history else -math.inf
+            fs = [r.fitness for r in part]
+            on_generation(GenerationRecord(len(history), max(prev, max(fs)), math.fsum(fs) / len(fs), max(fs),
+                                           len(driver.records)))
     return TuneResult(
         optimiser=name,
-        best_gains=res.best_gains,
-        best_fitness=res.best_fitness,
+        best_gains=best_gains,
+        best_fitness=best_fitness,
         evaluations=len(driver.records),
         history=history,
         records=driver.records,
-        stop_reason=optimiser.stop_reason,
+        stop_reason=stop_reason,
     )
 
 
