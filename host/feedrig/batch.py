@@ -8,7 +8,9 @@ runs it serially -- the gains pushed, the step test from rest, the trace, the st
 and the paper fitness (Eq. 5) -- with the metrics computed natively, bit for bit equal
 to :func:`feedrig.metrics.step_metrics` on the same trace (``_native.step_metrics``;
 tests/host/test_batch_eval.py). The results become the same :class:`EvalResult` objects
-(the same rows, keys and order) the Python path builds.
+(the same rows, keys and order) the Python path builds. A user objective
+(``RigSpec.objective``, :mod:`feedrig.plugins`) scores the natively computed metrics -- every
+key of ``step_metrics``, equal to Python's -- in Python, so its fitness is the Python path's.
 
 What the native path does not score itself (a gain set the drive refuses, a capture that
 did not complete, a run ended by a transport fault) comes back unscored and is run
@@ -27,19 +29,14 @@ import numpy as np
 
 from feedrig.optim import EvalResult, Gains
 from feedrig.optim.space import GENE_NAMES
+from feedrig.rigset import metric_fields, score_feasible
 
 __all__ = ["NativeBatch", "supported", "native_step_metrics"]
 
-#: the metrics of a trial kept in a row (feedrig.tuning.HISTORY_METRICS, in that order)
-_ROW_METRICS: tuple[str, ...] = (
-    "iae", "iso", "settling_time_s", "settled", "overshoot_pct", "rise_time_s",
-    "steady_state_error_m", "peak_current_a",
-)
-
-
 def supported(spec: Any) -> bool:
     """Whether the batch path can score ``spec`` (a ``feedrig.rigset.RigSpec``): the
-    linked rig, the paper's step objective, the fitness channels recorded."""
+    linked rig, the step objective (the paper's fitness or a user objective), the fitness
+    channels recorded."""
     if spec.link != "linked" or spec.commissioning is not None or spec.link_options:
         return False
     if "ref_m" not in spec.channels or "encoder_m" not in spec.channels:
@@ -120,11 +117,9 @@ class NativeBatch:
                 row.update(fitness=0.0, reason=f"fault: {first}", faults=list(faults),
                            fault_time_s=float(tick) * self.tick_s)
                 if m is not None:
-                    row.update({k: m[k] for k in _ROW_METRICS})
-            else:
-                reason = "" if m["finite"] else "diverged"
-                row.update(fitness=float(m["fitness"]) if not reason else 0.0, reason=reason)
-                row.update({k: m[k] for k in _ROW_METRICS})
+                    row.update(metric_fields(m))
+            else:  # every key of step_metrics, bit for bit: a user objective scores them as in Python
+                score_feasible(row, m, spec.objective)
             rows.append(row)
             if row["reason"]:
                 reason = row["reason"] if n == 1 else f"{row['reason']} ({p:g} kg)"

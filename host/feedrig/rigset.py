@@ -14,9 +14,11 @@ import numpy as np
 
 from feedrig.metrics import step_metrics
 from feedrig.optim import EvalResult, Gains
+from feedrig.plugins import Objective, objective_fitness
 from feedrig.rig import LinkError, ParamRefused, Rig, StepTest, Trace, TraceError, open_rig
 
 __all__ = ["COMBINES", "FITNESS_CHANNELS", "DEFAULT_MARGIN_M", "OVERCURRENT_OVER_LIMIT", "HISTORY_METRICS",
+           "STEP_METRIC_KEYS", "metric_fields", "score_feasible", "row_step_metrics", "rescore",
            "SafetyEnvelope", "resolve_envelope", "RigSpec", "LoadTrace", "TRANSPORT_FAULTS",
            "run_not_transport_faulted", "reason_with_load", "RigSet"]
 
@@ -30,11 +32,70 @@ DEFAULT_MARGIN_M = 0.05
 #: default over-current trip as a multiple of the rig's current command limit
 OVERCURRENT_OVER_LIMIT = 1.5
 
-#: metrics of a trial kept in the history (besides fitness and reason)
+#: every key of :func:`feedrig.metrics.step_metrics`, in its order
+STEP_METRIC_KEYS: tuple[str, ...] = (
+    "step_start_s", "amplitude_m", "test_length_s", "finite", "faulted", "peak_current_a", "settling_time_s",
+    "settling_time_5pct_s", "settled", "settled_5pct", "overshoot_pct", "rise_time_s", "rise_reached", "iae",
+    "itae", "iso", "steady_state_error_m", "fitness",
+)
+
+#: metrics of a trial kept in the history (besides fitness and reason): every metric of
+#: step_metrics, its ``fitness`` (the paper's Eq. 5) as ``step_fitness`` -- the row's
+#: ``fitness`` is the run's objective's score (the same number for the paper objective) --
+#: so that a run can be re-scored (:func:`rescore`)
 HISTORY_METRICS: tuple[str, ...] = (
     "iae", "iso", "settling_time_s", "settled", "overshoot_pct", "rise_time_s",
     "steady_state_error_m", "peak_current_a",
+    *(k for k in STEP_METRIC_KEYS if k not in ("iae", "iso", "settling_time_s", "settled", "overshoot_pct",
+                                                 "rise_time_s", "steady_state_error_m", "peak_current_a",
+                                                 "fitness")),
+    "step_fitness",
 )
+
+
+def metric_fields(m: Mapping[str, Any]) -> dict[str, Any]:
+    """The HISTORY_METRICS of a trial's step metrics ``m`` (``step_fitness`` = ``m["fitness"]``)."""
+    out = {k: m[k] for k in HISTORY_METRICS if k != "step_fitness"}
+    out["step_fitness"] = m["fitness"]
+    return out
+
+
+def score_feasible(row: dict[str, Any], m: Mapping[str, Any], objective: Objective | None) -> None:
+    """Fill ``row`` (a payload's row) for a run that did not fault: ``reason`` "" or
+    "diverged" (non-finite samples), ``fitness`` the objective's score of ``m`` (the paper's
+    fitness without one; 0 when diverged), then every metric (:func:`metric_fields`)."""
+    reason = "" if m["finite"] else "diverged"
+    if reason:
+        f = 0.0
+    elif objective is None:
+        f = float(m["fitness"])
+    else:
+        f = objective_fitness(objective, m)
+    row.update(fitness=f, reason=reason)
+    row.update(metric_fields(m))
+
+
+def row_step_metrics(row: Mapping[str, Any]) -> dict[str, Any]:
+    """The step metrics dict of a history row (a payload's row of ``EvalResult.metrics["loads"]``,
+    as history.json keeps it): what the objective was given, every key of step_metrics."""
+    missing = [k for k in HISTORY_METRICS if k not in row]
+    if missing:
+        raise ValueError(f"the row keeps no {', '.join(missing)} (a run recorded before every metric was kept, "
+                         "or a trial with no trace)")
+    out = {k: row[k] for k in STEP_METRIC_KEYS if k != "fitness"}
+    out["fitness"] = row["step_fitness"]
+    return {k: out[k] for k in STEP_METRIC_KEYS}
+
+
+def rescore(metrics: Mapping[str, Any], objective: Objective) -> float:
+    """The fitness ``objective`` gives an evaluation already run (``EvalResult.metrics`` or an
+    evaluation's ``metrics`` in history.json): 0 when a payload was infeasible (faulted, refused,
+    diverged), else each payload's score combined as the run combined them (worst: min, mean)."""
+    rows = list(metrics.get("loads", []))
+    if "refused_param" in metrics or not rows or any(r.get("reason") for r in rows):
+        return 0.0
+    fs = [objective_fitness(objective, row_step_metrics(r)) for r in rows]
+    return min(fs) if metrics.get("combine", "worst") == "worst" else math.fsum(fs) / len(fs)
 
 
 # ---- the safety envelope ----------------------------------------------------------------
@@ -159,6 +220,8 @@ class RigSpec:
     link_options: tuple[tuple[str, Any], ...] = ()
     #: None: the paper's objective; else the commissioning objective's moves and constraints
     commissioning: Any = None
+    #: a user objective (step metrics -> fitness, feedrig.plugins); None: the paper's fitness
+    objective: Any = None
 
 
 @dataclass
@@ -252,14 +315,12 @@ class RigSet:
             if tr is not None and tr.n_samples >= 2:
                 m = step_metrics(tr.t_s, tr["ref_m"], tr["encoder_m"], tr.channels.get("i_meas_a"),
                                  step_start_s=0.0, amplitude_m=self.spec.amplitude_m, faulted=True)
-                row.update({k: m[k] for k in HISTORY_METRICS})
+                row.update(metric_fields(m))
             return row, tr
         assert tr is not None
         m = step_metrics(tr.t_s, tr["ref_m"], tr["encoder_m"], tr.channels.get("i_meas_a"),
                          step_start_s=0.0, amplitude_m=self.spec.amplitude_m)
-        reason = "" if m["finite"] else "diverged"
-        row.update(fitness=float(m["fitness"]) if not reason else 0.0, reason=reason)
-        row.update({k: m[k] for k in HISTORY_METRICS})
+        score_feasible(row, m, self.spec.objective)
         return row, tr
 
     def evaluate(self, gains: Gains) -> EvalResult:

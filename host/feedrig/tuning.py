@@ -11,7 +11,8 @@ optimisers of :mod:`feedrig.optim` with it.
   call as ``feedrig step``), combines the payloads (worst case or mean), caches
   by the exact gains (a gain set never runs twice) and splits a batch over
   worker processes deterministically (parallel == serial bit for bit).
-* :func:`make_optimiser` and :func:`tune` -- the algorithms by name and one tuning run.
+* :func:`make_optimiser`, :func:`tune` and :func:`compare_algorithms` -- the algorithms by
+  name or plug-in, one tuning run, several over seeds (:mod:`feedrig.optimisers`, here too).
 * :func:`compare_stats` -- the statistics of ``feedrig compare``.
 
 docs/tuning.md ("Tuning on a rig") describes the choices.
@@ -28,24 +29,18 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from feedrig.optim import (
-    AGA,
-    CMAES,
-    AGAConfig,
-    DifferentialEvolution,
-    EvalCache,
-    EvalResult,
-    GainSpace,
-    Gains,
-    GeneRange,
-    LoopOptimiser,
-    Optimiser,
-    Progress,
-    TuneResult,
-    matched_budget,
-    run_optimiser,
-)
+from feedrig.optim import EvalCache, EvalResult, GainSpace, Gains, GeneRange
 from feedrig.optim.space import GENE_NAMES
+from feedrig.optimisers import (
+    ALGORITHMS,
+    DEFAULT_POPULATION,
+    budget_limits,
+    compare_algorithms,
+    default_budget,
+    make_optimiser,
+    tune,
+)
+from feedrig.plugins import check_picklable, objective_label, resolve_objective
 from feedrig.rigset import (
     COMBINES,
     DEFAULT_MARGIN_M,
@@ -70,9 +65,11 @@ __all__ = [
     "LoadTrace",
     "RigEvaluator",
     "default_workers",
+    "DEFAULT_POPULATION",
     "make_optimiser",
     "make_rigset",
     "tune",
+    "compare_algorithms",
     "parse_range",
     "space_with_ranges",
     "compare_stats",
@@ -81,8 +78,6 @@ __all__ = [
     "check_link_pairs",
 ]
 
-#: algorithm names of ``feedrig tune --algorithm``
-ALGORITHMS: tuple[str, ...] = ("aga", "aga-prose", "ga", "cmaes", "de")
 def _batch_supported(spec: RigSpec) -> bool:
     from feedrig.batch import supported
 
@@ -248,7 +243,10 @@ class RigEvaluator:
     :func:`resolve_envelope`); ``workers`` evaluating processes (``None``: one
     per core, over CAN one; 1: only this process; N: this process and a pool
     of N - 1 worker processes, every one with its own rigs over its own link);
-    ``link_options`` passed to ``open_rig``. Over CAN, where every pair is
+    ``link_options`` passed to ``open_rig``; ``objective`` a user objective
+    (a callable: the step metrics dict of a trial, every key of ``step_metrics`` -> its
+    fitness, >= 0, bigger is better; or ``module:name`` naming one; :mod:`feedrig.plugins`)
+    scoring every payload's step in place of the paper's fitness (``None``). Over CAN, where every pair is
     drive node 1 / plant node 2 on one interface, more than one pair open at
     once (``workers > 1`` or several ``loads``) is a ValueError
     (:func:`check_link_pairs`) before anything is opened.
@@ -289,9 +287,15 @@ class RigEvaluator:
         commissioning: Any = None,
         native_batch: bool = True,
         dask: Any = None,
+        objective: Any = None,
     ) -> None:
         if combine not in COMBINES:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)} (got {combine!r})")
+        objective_name = objective_label(objective) if objective is not None else None
+        user_objective = resolve_objective(objective)
+        if user_objective is not None and commissioning is not None:
+            raise ValueError("objective: a user objective scores the paper's step test; not with the "
+                             "commissioning objective (give one of them)")
         if commissioning is not None:
             # the commissioning objective (feedrig.commissioning.CommissioningConfig): the envelope
             # is the largest move's, the channels the objective's
@@ -328,8 +332,10 @@ class RigEvaluator:
         self.payloads_kg = [float(_native.rig_info(str(path), p)["payload_kg"]) for p in payloads]
         self.spec = RigSpec(str(path), link, payloads, int(seed), float(amplitude_m), float(duration_s),
                              combine, self.envelope, tuple(channels),
-                             tuple(sorted((link_options or {}).items())), commissioning)
+                             tuple(sorted((link_options or {}).items())), commissioning, user_objective)
         self.commissioning = commissioning
+        self.objective = user_objective
+        self.objective_name = objective_name
         self.combine = combine
         self.amplitude_m = float(amplitude_m)
         self.duration_s = float(duration_s)
@@ -354,6 +360,8 @@ class RigEvaluator:
         #: the linked rig's batch path (feedrig.batch): `workers` threads in one native call, no processes
         self._native: Any = None
         self.native_batch = bool(native_batch) and _batch_supported(self.spec)
+        if user_objective is not None and (dask is not None or (self.workers > 1 and not self.native_batch)):
+            check_picklable(user_objective, "objective")  # it goes to every worker with the spec
         #: a Dask cluster (a distributed.Client or a scheduler address) that scores the batches
         #: (feedrig.distributed); None: this machine
         self.dask = dask
@@ -577,63 +585,8 @@ class RigEvaluator:
                 "workers": self.workers, "channels": list(self.spec.channels),
                 "envelope": self.envelope.as_dict(),
                 **({"objective": "commissioning", "commissioning": self.commissioning.as_dict()}
-                   if self.commissioning is not None else {})}
-
-
-# ---- optimisers by name -------------------------------------------------------------------
-
-#: default population of each algorithm when --population is not given
-DEFAULT_POPULATION: dict[str, int] = {"aga": 50, "aga-prose": 50, "ga": 50, "cmaes": 8, "de": 50}
-
-
-def make_optimiser(
-    algorithm: str,
-    space: GainSpace,
-    rng: np.random.Generator,
-    *,
-    population: int | None = None,
-    generations: int = 100,
-    target_fitness: float | None = None,
-    max_evaluations: int | None = None,
-) -> Optimiser | LoopOptimiser:
-    """An optimiser by name. ``population``: the AGA/GA population, CMA-ES's
-    lambda, DE's members (rounded to a multiple of 5, DE's ``popsize * 5``);
-    ``None``: 50 (CMA-ES: its default 8)."""
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)} (got {algorithm!r})")
-    n = DEFAULT_POPULATION[algorithm] if population is None else int(population)
-    if n < 4:
-        raise ValueError(f"population must be >= 4 (got {n})")
-    if algorithm in ("aga", "aga-prose", "ga"):
-        return AGA(space, rng, AGAConfig(variant=algorithm, population=n, generations=int(generations),
-                                         target_fitness=target_fitness, max_evaluations=max_evaluations))
-    if algorithm == "cmaes":
-        return CMAES(space, rng, popsize=n, max_generations=int(generations), max_evaluations=max_evaluations,
-                     target_fitness=target_fitness)
-    return DifferentialEvolution(space, rng, popsize=max(1, int(round(n / space.dim))),
-                                 generations=int(generations), max_evaluations=max_evaluations,
-                                 target_fitness=target_fitness)
-
-
-def default_budget(population: int | None = None, generations: int = 100) -> int:
-    """The evaluation budget every algorithm gets by default in ``feedrig
-    tune``, ``feedrig compare`` and ``feedrig reproduce``:
-    ``matched_budget(population, generations)`` = population x (generations + 1),
-    the worst case of a generational run; ``population=None`` is the AGA's
-    default population (50), so the defaults give 5050 whatever the algorithm
-    (CMA-ES's own lambda of 8 does not shrink its budget)."""
-    n = DEFAULT_POPULATION["aga"] if population is None else int(population)
-    return matched_budget(n, int(generations))
-
-
-def budget_limits(budget: int) -> dict[str, int]:
-    """The keyword arguments of :func:`tune` / :func:`make_optimiser` for a run
-    at ``budget`` evaluations: ``max_evaluations=budget`` and a generation
-    limit that does not bind before the budget does (every generation
-    evaluates at most its population, so ``budget`` generations are never
-    reached first unless a generation finds nothing new to evaluate)."""
-    b = int(budget)
-    return {"generations": max(b, 1), "max_evaluations": b}
+                   if self.commissioning is not None else {}),
+                **({"objective": self.objective_name} if self.objective is not None else {})}
 
 
 def check_link_pairs(link: str, workers: int, n_loads: int = 1) -> None:
@@ -652,25 +605,6 @@ def check_link_pairs(link: str, workers: int, n_loads: int = 1) -> None:
             f"interface, with its own SYNC and PDOs, so two pairs on one bus collide); this run would open "
             f"{workers * n_loads} pairs at once ({' and '.join(got)}); use {fix}, or --link lcm for parallel "
             "or robust tuning")
-
-
-def tune(
-    evaluate_batch: Callable[[list[Gains]], Sequence[EvalResult]],
-    algorithm: str = "aga",
-    *,
-    seed: int = 0,
-    space: GainSpace | None = None,
-    population: int | None = None,
-    generations: int = 100,
-    target_fitness: float | None = None,
-    max_evaluations: int | None = None,
-    progress: Callable[[Progress], None] | None = None,
-) -> TuneResult:
-    """One tuning run; every random draw from ``numpy.random.default_rng(seed)``."""
-    rng = np.random.default_rng(seed)
-    opt = make_optimiser(algorithm, space or GainSpace(), rng, population=population, generations=generations,
-                         target_fitness=target_fitness, max_evaluations=max_evaluations)
-    return run_optimiser(opt, evaluate_batch, progress=progress)
 
 
 # ---- gene ranges ---------------------------------------------------------------------------

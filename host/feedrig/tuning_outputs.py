@@ -80,7 +80,11 @@ def _load_key(payload_kg: float, n_loads: int, name: str) -> str:
 
 
 _PER_LOAD = ("fitness", "reason", "iae", "iso", "settling_time_s", "settled", "overshoot_pct", "rise_time_s",
-             "steady_state_error_m", "peak_current_a", "fault_time_s")
+             "steady_state_error_m", "peak_current_a", "fault_time_s",
+             # the rest of step_metrics (feedrig.rigset.HISTORY_METRICS): the paper's fitness of the trial
+             # beside the objective's, and what a user objective may read
+             "step_fitness", "itae", "settling_time_5pct_s", "settled_5pct", "rise_reached", "finite", "faulted",
+             "step_start_s", "amplitude_m", "test_length_s")
 
 
 def history_rows(result: TuneResult, payloads_kg: Sequence[float]) -> tuple[list[str], list[dict[str, Any]]]:

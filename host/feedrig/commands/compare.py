@@ -20,8 +20,10 @@ from feedrig.commands.tune import (
     add_tuning_options,
     check_tuning_args,
     evaluator_from_args,
+    plugin_algorithm,
     progress_bar,
     show_progress,
+    user_objective,
 )
 
 __all__ = ["add_parser", "run"]
@@ -41,7 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="seeds per algorithm: --seed, --seed + 1, ... (default 10; at least 2: the standard "
                         "deviation and the Mann-Whitney U test are undefined for one run)")
     p.add_argument("--algorithms", default="aga,ga,cmaes,de", metavar="A,B,...",
-                   help="algorithms to compare, the first is the reference of the tests (default aga,ga,cmaes,de)")
+                   help="algorithms to compare, the first is the reference of the tests (default aga,ga,cmaes,de); "
+                        "besides the built-in ones MODULE:NAME, your own optimiser's class or factory "
+                        "(docs/research.md, 'Your own optimiser')")
+    p.add_argument("--objective", default=None, metavar="paper|MODULE:NAME",
+                   help="paper: the paper's fitness of one step (default); MODULE:NAME: your own objective, a "
+                        "function of the step metrics dict returning the fitness (docs/research.md)")
     p.add_argument("--budget", type=int_arg("--budget", 1, 10**9), default=None, metavar="EVALS",
                    help="evaluations per run for every algorithm (default population x (generations + 1))")
     p.add_argument("--reach", type=float_arg("--reach"), default=None, metavar="F",
@@ -77,22 +84,31 @@ def run(args: argparse.Namespace) -> int:
     algs = [a.strip() for a in args.algorithms.split(",") if a.strip()]
     if not algs:
         raise UsageError("--algorithms: give at least one algorithm")
-    bad = [a for a in algs if a not in ALGORITHMS]
+    bad = [a for a in algs if a not in ALGORITHMS and ":" not in a]
     if bad:
-        raise UsageError(f"--algorithms: unknown {', '.join(bad)} (known: {', '.join(ALGORITHMS)})")
+        raise UsageError(f"--algorithms: unknown {', '.join(bad)} (known: {', '.join(ALGORITHMS)}, or MODULE:NAME "
+                         "of your own optimiser)")
     if len(set(algs)) != len(algs):
         raise UsageError(f"--algorithms: an algorithm is given twice ({args.algorithms})")
+    plugins = {a: plugin_algorithm("--algorithms", a) for a in algs if ":" in a}
+    if args.objective is not None and args.objective != "paper":
+        if ":" not in args.objective:
+            raise UsageError(f"--objective: must be paper or MODULE:NAME of your own objective (got "
+                             f"{args.objective!r}; the commissioning objective is feedrig tune's)")
+        args._user_objective = user_objective("--objective", args.objective)
     check_tuning_args(args)
     budget = args.budget if args.budget is not None else default_budget(args.population, args.generations)
     # every algorithm gets the same budget; the generation limit is set so
     # that it never binds before the budget does
     limits = budget_limits(budget)
     for a in algs:
-        n = args.population or DEFAULT_POPULATION[a]
+        n = args.population or DEFAULT_POPULATION.get(a, 50)
         try:
-            make_optimiser(a, args.space, np.random.default_rng(0), population=args.population, **limits)
-        except ValueError as e:
-            raise UsageError(f"{a}: {e} (budget {budget}, population {n})") from None
+            make_optimiser(plugins.get(a, a), args.space, np.random.default_rng(0), population=args.population,
+                           **limits)
+        except (ValueError, TypeError) as e:
+            where = f"--algorithms {a}" if a in plugins else a
+            raise UsageError(f"{where}: {e} (budget {budget}, population {n})") from None
     out = Path(args.out) if args.out else default_run_dir("compare", args.seed)
     seeds = [args.seed + i for i in range(args.runs)]
     per_run: list[dict[str, Any]] = []
@@ -105,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
             with progress_bar(show_progress(args), len(algs) * len(seeds), "compare") as bar:
                 for a in algs:
                     for s in seeds:
-                        res = tune(ev, a, seed=s, space=args.space, population=args.population, **limits)
+                        res = tune(ev, plugins.get(a, a), seed=s, space=args.space, population=args.population,
+                                   **limits)
                         per_run.append({"algorithm": a, "seed": s, "best_fitness": res.best_fitness,
                                         "evaluations": res.evaluations, "generations": len(res.history),
                                         "stop_reason": res.stop_reason,
@@ -137,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
         st["test_vs_first"] = None if vs is None else vs["test"]
     result: dict[str, Any] = {
         "algorithms": algs, "reference": algs[0], "runs": args.runs, "seeds": seeds, "budget": budget,
-        "population": args.population, "reach_fitness": reach,
+        "population": args.population, "objective": info.get("objective", "paper"), "reach_fitness": reach,
         "reach_rule": "given (--reach)" if args.reach is not None else "median of all runs' best fitness",
         "paper_aga_fitness": paper_reach, "stats": stats, "best_fitness": best,
         "evaluations": {a: [r["evaluations"] for r in per_run if r["algorithm"] == a] for a in algs},

@@ -40,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         f"{d.generations}: {d.budget} evaluations)")
     p.add_argument("--algorithms", default=None, metavar="A,B,...",
                    help="optimisers of study 4, the first is the rank tests' reference (default "
-                        f"{','.join(d.algorithms)})")
+                        f"{','.join(d.algorithms)}); MODULE:NAME adds your own optimiser")
     p.add_argument("--reach", type=float_option("--reach"), default=None, metavar="F",
                    help="count the runs reaching fitness F (default: the median best fitness of all runs)")
     p.add_argument("--workers", type=int_option("--workers", 1, 1024), default=None, metavar="N",
@@ -69,9 +69,15 @@ def run(args: argparse.Namespace) -> int:
             kw[k] = getattr(args, k)
     if args.algorithms is not None:
         algs = tuple(a.strip() for a in args.algorithms.split(",") if a.strip())
-        bad = [a for a in algs if a not in KNOWN]
+        bad = [a for a in algs if a not in KNOWN and ":" not in a]
         if not algs or bad:
-            raise UsageError(f"--algorithms: unknown {', '.join(bad) or '(none given)'} (known: {', '.join(KNOWN)})")
+            raise UsageError(f"--algorithms: unknown {', '.join(bad) or '(none given)'} (known: {', '.join(KNOWN)}, "
+                             "or MODULE:NAME of your own optimiser)")
+        from feedrig.commands.tune import plugin_algorithm
+
+        for a in algs:
+            if ":" in a:
+                plugin_algorithm("--algorithms", a)  # imported now: a bad one exits 2 naming it
         if len(set(algs)) != len(algs):
             raise UsageError(f"--algorithms: an algorithm is given twice ({args.algorithms})")
         kw["algorithms"] = algs
@@ -85,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = ReproduceConfig(**{**cfg.__dict__, **kw})
     try:
         check_optimisers(cfg)
-    except ValueError as e:
+    except (ValueError, TypeError) as e:
         raise UsageError(f"optimiser settings: {e} (budget {cfg.budget})") from None
     out = Path(args.out) if args.out else default_out_dir()
     show = (not args.json) and (not args.no_progress) and sys.stderr.isatty()

@@ -4,9 +4,10 @@ inside a safety envelope, on one or several payloads, on several worker rigs."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from feedrig.cli import (RunFailed, UsageError, add_common, emit, float_option,
                          parse_float_list)
@@ -15,7 +16,28 @@ from feedrig.commands.tune_run import (float_arg, int_arg, interrupted_tune, pro
                                       write_run_state)
 
 __all__ = ["add_parser", "run", "add_tuning_options", "evaluator_from_args", "space_from_args",
-           "check_tuning_args", "progress_bar"]
+           "check_tuning_args", "progress_bar", "plugin_algorithm", "user_objective"]
+
+
+def plugin_algorithm(flag: str, spec: str) -> Any:
+    """``--algorithm``/``--algorithms``' ``module:name``: the optimiser's class or factory,
+    imported now; UsageError (exit 2) naming the flag and what failed."""
+    from feedrig.optimisers import resolve_algorithm
+
+    try:
+        return resolve_algorithm(spec)
+    except ValueError as e:
+        raise UsageError(f"{flag}: {e}") from None
+
+
+def user_objective(flag: str, spec: str) -> Any:
+    """``--objective module:name``: the objective callable, imported now; UsageError naming the flag."""
+    from feedrig.plugins import resolve_objective
+
+    try:
+        return resolve_objective(spec)
+    except ValueError as e:
+        raise UsageError(f"{flag}: {e}") from None
 
 
 def add_tuning_options(p: argparse.ArgumentParser) -> None:
@@ -104,7 +126,7 @@ def check_tuning_args(args: argparse.Namespace) -> None:
     args.amplitude_given = args.amplitude is not None
     if args.amplitude is None:
         args.amplitude = 0.1
-    if args.duration is None and getattr(args, "objective_resolved", "paper") == "paper":
+    if args.duration is None and getattr(args, "objective_resolved", "paper") != "commissioning":
         args.duration = 0.1
 
     if args.combine not in COMBINES:
@@ -138,7 +160,7 @@ def evaluator_from_args(args: argparse.Namespace) -> Any:
                             amplitude_m=args.amplitude, duration_s=args.duration, seed=args.seed,
                             workers=args.workers, travel_m=args.travel_window,
                             current_limit_a=args.current_limit_a, following_error_m=args.following_error_m,
-                            dask=getattr(args, "dask", None))
+                            dask=getattr(args, "dask", None), objective=getattr(args, "_user_objective", None))
     except ValueError as e:
         raise UsageError(str(e)) from None
 
@@ -162,8 +184,10 @@ def _check_dask(args: argparse.Namespace) -> Any:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("tune", help="tune the five servo gains on a rig (AGA, GA, CMA-ES, DE)")
-    p.add_argument("--algorithm", default="aga", metavar="aga|aga-prose|ga|cmaes|de",
-                   help="aga (the paper's printed AGA, default), aga-prose, ga, cmaes, de")
+    p.add_argument("--algorithm", default="aga", metavar="aga|aga-prose|ga|cmaes|de|MODULE:NAME",
+                   help="aga (the paper's printed AGA, default), aga-prose, ga, cmaes, de, or MODULE:NAME: your own "
+                        "optimiser's class or factory, imported from PYTHONPATH (docs/research.md, 'Your own "
+                        "optimiser')")
     p.add_argument("--target-fitness", type=float_arg("--target-fitness"), default=None, metavar="F",
                    help="stop once the best fitness reaches F")
     p.add_argument("--max-evaluations", type=int_arg("--max-evaluations", 1, 10**9), default=None, metavar="N",
@@ -244,20 +268,28 @@ def _objective(args: argparse.Namespace) -> str:
     from feedrig.commissioning import OBJECTIVES, default_objective
     from feedrig.rig import resolve_rig
 
-    if args.objective is not None and args.objective not in OBJECTIVES:
-        raise UsageError(f"--objective: must be paper or commissioning (got {args.objective!r})")
-    obj = args.objective
+    from feedrig.plugins import is_plugin_name
+
+    if is_plugin_name(args.objective):
+        args._user_objective = user_objective("--objective", args.objective)
+        obj = "user"
+    elif args.objective is not None and args.objective not in OBJECTIVES:
+        raise UsageError(f"--objective: must be paper, commissioning or MODULE:NAME of your own objective "
+                         f"(got {args.objective!r})")
+    else:
+        obj = args.objective
     if obj is None:
         try:
             name = str(_native.rig_info(str(resolve_rig(args.rig)), None)["name"])
         except Exception as e:  # a rig file that does not load: the usual refusal names it
             raise UsageError(f"--rig: {e}") from None
         obj = default_objective(name)
-    if obj == "paper":
+    if obj in ("paper", "user"):
         extra = given_commissioning_options(args)
         if extra:
+            what = "the paper's fitness" if obj == "paper" else "your objective"
             raise UsageError(f"{extra[0]}: an option of the commissioning objective (--objective commissioning; "
-                             "the paper objective is the paper's fitness of one step)")
+                             f"the {obj} objective is {what} of one step)")
     return obj
 
 
@@ -268,14 +300,20 @@ def _report(gains: Any, score: Any, loads: list[Any]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from feedrig.optim import PAPER_TABLE3
+    from feedrig.plugins import is_plugin_name
     from feedrig.tuning import ALGORITHMS, DEFAULT_POPULATION, budget_limits, default_budget, make_optimiser, space_dict
     from feedrig.tuning_outputs import default_run_dir
 
     if args.resume is not None:
         args = _resume_args(args)
 
-    if args.algorithm not in ALGORITHMS:
-        raise UsageError(f"--algorithm: must be one of {', '.join(ALGORITHMS)} (got {args.algorithm!r})")
+    if is_plugin_name(args.algorithm):
+        algorithm: Any = plugin_algorithm("--algorithm", args.algorithm)
+    elif args.algorithm not in ALGORITHMS:
+        raise UsageError(f"--algorithm: must be one of {', '.join(ALGORITHMS)} or MODULE:NAME of your own "
+                         f"optimiser (got {args.algorithm!r})")
+    else:
+        algorithm = args.algorithm
     args.objective_resolved = _objective(args)
     check_tuning_args(args)
     if args.objective_resolved == "commissioning" and args.amplitude_given:
@@ -291,21 +329,22 @@ def run(args: argparse.Namespace) -> int:
     # that use the same budget
     budget = (args.max_evaluations if args.max_evaluations is not None
               else default_budget(args.population, args.generations))
-    pop = args.population if args.population is not None else DEFAULT_POPULATION[args.algorithm]
+    pop = args.population if args.population is not None else DEFAULT_POPULATION.get(args.algorithm, 50)
     budget_pop = args.population if args.population is not None else DEFAULT_POPULATION["aga"]
     limits = ({"generations": args.generations, "max_evaluations": budget} if pop >= budget_pop
               else {**budget_limits(budget), "generations": max(args.generations, -(-budget // pop) - 1)})
     # validate the optimiser settings before opening any rig
     try:
-        make_optimiser(args.algorithm, args.space, np.random.default_rng(args.seed), population=args.population,
+        make_optimiser(algorithm, args.space, np.random.default_rng(args.seed), population=args.population,
                        target_fitness=args.target_fitness, **limits)
-    except ValueError as e:
-        raise UsageError(f"{e} (budget {budget})") from None
+    except (ValueError, TypeError) as e:
+        where = "" if isinstance(algorithm, str) else f"--algorithm {args.algorithm}: "
+        raise UsageError(f"{where}{e} (budget {budget})") from None
     if args.objective_resolved == "commissioning":
         from feedrig.commands.tune_commissioning import run_commissioning
 
         return run_commissioning(args, limits, budget)
-    out = Path(args.out) if args.out else default_run_dir(args.algorithm, args.seed)
+    out = Path(args.out) if args.out else default_run_dir(args.algorithm.replace(":", "-"), args.seed)
     resumed = getattr(args, "resumed_from", None)
     replay = EvalLog.read(out / EvalLog.NAME) if resumed else []
     t_start = time.perf_counter()
@@ -327,7 +366,7 @@ def run(args: argparse.Namespace) -> int:
 
             # the generation count at the budget is not known in advance (unchanged individuals are not re-run)
             with progress_bar(show_progress(args), None, f"tune {args.algorithm}") as bar:
-                res = tune(log, args.algorithm, seed=args.seed, space=args.space, population=args.population,
+                res = tune(log, algorithm, seed=args.seed, space=args.space, population=args.population,
                            target_fitness=args.target_fitness, progress=bar, **limits)
             tune_s = time.perf_counter() - t0
             # a tune whose best set is infeasible (fitness 0: every trial faulted, diverged or was
@@ -344,7 +383,8 @@ def run(args: argparse.Namespace) -> int:
         payloads = list(ev.payloads_kg)
     wall_s = time.perf_counter() - t_start
     result: dict[str, Any] = {
-        "algorithm": args.algorithm, "rig": info["rig"], "link": args.link, "seed": args.seed,
+        "algorithm": args.algorithm, "objective": info.get("objective", "paper"), "rig": info["rig"],
+        "link": args.link, "seed": args.seed,
         "payloads_kg": payloads, "combine": args.combine,
         "best_gains": best.as_dict() if best is not None else None,
         "best_fitness": res.best_fitness if best is not None else 0.0,

@@ -29,10 +29,11 @@ COMMISSIONING_DESTS: dict[str, str] = {
 
 def add_commissioning_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("commissioning objective (docs/tuning.md, 'The commissioning objective')")
-    g.add_argument("--objective", default=None, metavar="paper|commissioning",
+    g.add_argument("--objective", default=None, metavar="paper|commissioning|MODULE:NAME",
                    help="paper: the paper's fitness of one step (the default on paper-rigid and paper-flexible); "
                         "commissioning: steps at several amplitudes and profiled moves on every payload under hard "
-                        "constraints (the default on every other rig)")
+                        "constraints (the default on every other rig); MODULE:NAME: your own objective, a function "
+                        "of the step metrics dict returning the fitness (docs/research.md, 'Your own objective')")
     g.add_argument("--amplitudes-mm", default=None, metavar="MM,MM,...",
                    help="step amplitudes [mm] (default 1,10,100)")
     g.add_argument("--profile", action="append", default=None, dest="profiles",
@@ -242,7 +243,7 @@ def run_commissioning(args: argparse.Namespace, limits: dict[str, Any], budget: 
 
     drive = dict(_native.rig_info(str(resolve_rig(args.rig)), None)["drive"])
     cfg = config_from_args(args, drive)
-    out = Path(args.out) if args.out else default_run_dir(f"{args.algorithm}-commissioning", args.seed)
+    out = Path(args.out) if args.out else default_run_dir(f"{args.algorithm.replace(':', '-')}-commissioning", args.seed)
     resumed = getattr(args, "resumed_from", None)
     replay = EvalLog.read(out / EvalLog.NAME) if resumed else []
     t_start = time.perf_counter()

@@ -155,9 +155,9 @@ def plot_convergence(opt: Mapping[str, Any], path: Path) -> None:
         r = median_run(runs, a)
         h = np.asarray(r["history"], dtype=np.float64)
         c = colors.get(a)
-        a1.plot(h[:, 1], h[:, 2], color=c, lw=1.6, label=f"{ALG_LABELS[a]} (seed {r['seed']}): best")
+        a1.plot(h[:, 1], h[:, 2], color=c, lw=1.6, label=f"{ALG_LABELS.get(a, a)} (seed {r['seed']}): best")
         if a in ("ga", "aga", "aga-prose"):
-            a1.plot(h[:, 1], h[:, 3], color=c, lw=0.9, ls=":", label=f"{ALG_LABELS[a]}: population mean")
+            a1.plot(h[:, 1], h[:, 3], color=c, lw=0.9, ls=":", label=f"{ALG_LABELS.get(a, a)}: population mean")
     a1.axhline(opt["table3_fitness"]["aga_rigid_flexible"], color="k", ls="--", lw=0.8,
                label="Table 3 AGA gains on this rig")
     a1.set_xlabel("evaluations")

@@ -452,7 +452,7 @@ def report_fields(res: Mapping[str, Any]) -> dict[str, str]:
     for a in o["algorithms"]:
         s = o["stats"][a]
         p = s["p_value_vs_first"]
-        body.append([ALG_LABELS[a], _f(s["mean"], ".4g"), _f(s["std"], ".3g"), _f(s["median"], ".4g"),
+        body.append([ALG_LABELS.get(a, a), _f(s["mean"], ".4g"), _f(s["std"], ".3g"), _f(s["median"], ".4g"),
                      _f(s["min"], ".4g"), _f(s["max"], ".4g"), f"{s['reached']}/{s['runs']}",
                      f"{s['reached_table3_aga']}/{s['runs']}", "-" if p is None else _f(p, ".3g"),
                      _f(s["mean_evaluations"], ".0f")])

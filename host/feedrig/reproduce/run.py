@@ -11,6 +11,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from feedrig.optimisers import algorithm_label
 from feedrig.reproduce.config import ReproduceConfig
 from feedrig.reproduce.figures import plot_convergence, plot_current_limit, plot_payloads, plot_sines, plot_steps
 from feedrig.reproduce.files import write_csvs, write_json
@@ -69,6 +70,7 @@ def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | No
     opt_runs: list[dict[str, Any]] = []
     cfg_d = asdict(cfg)
     cfg_d["budget"] = cfg.budget
+    cfg_d["algorithms"] = [algorithm_label(a) for a in cfg.algorithms]  # a plug-in's class by its name
     write_json(out / "run.json", dict(record or {}) | {"config": cfg_d, "state": "running"})
     try:
         return _reproduce(cfg, out, studies, opt_runs, record=record, progress=progress, log=log)
@@ -145,6 +147,7 @@ def _reproduce(cfg: ReproduceConfig, out: Path, studies: dict[str, Any], opt_run
     timing["total"] = time.perf_counter() - t_all
     cfg_d = asdict(cfg)
     cfg_d["budget"] = cfg.budget
+    cfg_d["algorithms"] = [algorithm_label(a) for a in cfg.algorithms]  # a plug-in's class by its name
     res: dict[str, Any] = {
         "kind": "reproduce", "paper": PAPER, "config": cfg_d, "run": dict(record or {}),
         "studies": studies, "claims": claims,

@@ -21,7 +21,7 @@ from feedrig.reproduce.config import ReproduceConfig
 from feedrig.reproduce.facts import rig_facts
 from feedrig.reproduce.paper import GAIN_SETS, PAPER
 from feedrig.rig import SineTest, StepTest, Trace, open_rig
-from feedrig.tuning import ALGORITHMS as KNOWN
+from feedrig.optimisers import algorithm_label, resolve_algorithm
 from feedrig.tuning import RigEvaluator, budget_limits, check_link_pairs, compare_stats, make_optimiser, tune
 
 __all__ = ["study_step", "study_sine", "study_payload", "study_optimisers", "study_current_limit",
@@ -184,15 +184,16 @@ def _population(cfg: ReproduceConfig, alg: str) -> int | None:
     return cfg.cmaes_population if alg == "cmaes" else cfg.population
 
 
-def _one_run(task: tuple[str, int, int | None, int]) -> dict[str, Any]:
+def _one_run(task: tuple[Any, int, int | None, int]) -> dict[str, Any]:
     """One tuning run on this process's evaluator: (algorithm, seed, population, budget)."""
 
     alg, seed, pop, budget = task
     assert _EVAL is not None
     t0 = time.perf_counter()
-    # the generation limit never binds before the budget does (as feedrig compare and tune)
-    res = tune(_EVAL, alg, seed=seed, population=pop, **budget_limits(budget))
-    return {"algorithm": alg, "seed": seed, "best_fitness": float(res.best_fitness),
+    # the generation limit never binds before the budget does (as feedrig compare and tune); the
+    # paper study's rule: whole generations, a run ends at the last one that fits the budget
+    res = tune(_EVAL, alg, seed=seed, population=pop, whole_generations=True, **budget_limits(budget))
+    return {"algorithm": algorithm_label(alg), "seed": seed, "best_fitness": float(res.best_fitness),
             "evaluations": int(res.evaluations), "generations": len(res.history), "stop_reason": res.stop_reason,
             "infeasible": sum(1 for r in res.records if r.reason),
             "best_gains": res.best_gains.as_dict() if res.best_gains is not None else None,
@@ -203,11 +204,13 @@ def _one_run(task: tuple[str, int, int | None, int]) -> dict[str, Any]:
 def check_optimisers(cfg: ReproduceConfig) -> None:
 
     check_link_pairs(cfg.link, cfg.workers)  # one evaluator per worker process, all open at once
+    labels = [algorithm_label(a) for a in cfg.algorithms]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"an algorithm is given twice ({', '.join(labels)})")
     for a in cfg.algorithms:
-        if a not in KNOWN:
-            raise ValueError(f"unknown algorithm {a!r} (known: {', '.join(KNOWN)})")
-        make_optimiser(a, GainSpace(), np.random.default_rng(0), population=_population(cfg, a),
-                       **budget_limits(cfg.budget))
+        # a built-in name, MODULE:NAME, or (from Python) a plug-in's class or factory
+        make_optimiser(resolve_algorithm(a), GainSpace(), np.random.default_rng(0), population=_population(cfg, a),
+                       whole_generations=True, **budget_limits(cfg.budget))
 
 
 def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], None] | None = None,
@@ -261,11 +264,12 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
         pool.shutdown(wait=True)
     wall = time.perf_counter() - t0
     info["workers"] = cfg.workers
-    best = {a: [r["best_fitness"] for r in runs if r["algorithm"] == a] for a in cfg.algorithms}
+    algs = [algorithm_label(a) for a in cfg.algorithms]
+    best = {a: [r["best_fitness"] for r in runs if r["algorithm"] == a] for a in algs}
     pooled = np.concatenate([np.asarray(v, dtype=np.float64) for v in best.values()])
     reach = float(cfg.reach) if cfg.reach is not None else float(np.median(pooled))
     stats = compare_stats(best, reach)
-    for a in cfg.algorithms:
+    for a in algs:
         x = np.asarray(best[a], dtype=np.float64)
         stats[a]["reached_table3_aga"] = int(np.sum(x >= table3["aga_rigid_flexible"]))
         stats[a]["mean_evaluations"] = float(np.mean([r["evaluations"] for r in runs if r["algorithm"] == a]))
@@ -277,7 +281,7 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
         if x_name in best and y_name in best:
             tests[f"{x_name} vs {y_name}"] = _rank_test(best[x_name], best[y_name], mannwhitneyu)
     return {
-        "evaluator": info, "algorithms": list(cfg.algorithms), "reference": cfg.algorithms[0],
+        "evaluator": info, "algorithms": algs, "reference": algs[0],
         "seeds": seeds, "budget": cfg.budget, "population": cfg.population,
         "cmaes_population": cfg.cmaes_population if cfg.cmaes_population is not None else 8,
         "de_members": 5 * max(1, int(round(cfg.population / 5))),
