@@ -152,7 +152,7 @@ def float_option(name: str, lo: float | None = None, hi: float | None = None, *,
 
 #: options that name an output directory / file (checked by main() before anything runs)
 OUTPUT_DIR_OPTIONS = ("out", "run_dir")
-OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export", "nyquist", "csv_out", "record")
+OUTPUT_FILE_OPTIONS = ("trace_out", "plot", "export", "nyquist", "csv_out", "record", "write_rig")
 
 
 def _probe_dir(d: Path) -> str | None:

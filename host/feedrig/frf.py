@@ -622,23 +622,24 @@ def mechanics_features(f: FloatArray, x_per_icmd: ComplexArray, i_per_icmd: Comp
 # ---- a measured plant (CSV) with the firmware's controller -------------------------------------
 
 
-def read_plant_csv(path: str | Path) -> tuple[FloatArray, ComplexArray]:
-    """A plant response current command -> encoder position: columns frequency_hz,
-    magnitude_db (re 1 m/A), phase_deg; FrfError naming the line and field on bad input."""
+def read_plant_csv(path: str | Path, option: str = "--plant-frf") -> tuple[FloatArray, ComplexArray]:
+    """A plant response current command -> encoder position (or any response `feedrig frf
+    --csv-out` writes): columns frequency_hz, magnitude_db (re 1 m/A), phase_deg, other columns
+    (coherence) ignored; FrfError naming ``option``, the line and field on bad input."""
     import csv
 
     p = Path(path)
     try:
         text = p.read_text()
     except OSError as e:
-        raise FrfError(f"--plant-frf: cannot read {path}: {e.strerror}") from None
+        raise FrfError(f"{option}: cannot read {path}: {e.strerror}") from None
     rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#")))
     if not rows:
-        raise FrfError(f"--plant-frf: {path}: empty file")
+        raise FrfError(f"{option}: {path}: empty file")
     head = [h.strip() for h in rows[0]]
     need = ("frequency_hz", "magnitude_db", "phase_deg")
     if not all(n in head for n in need):
-        raise FrfError(f"--plant-frf: {path}: header lacks {', '.join(n for n in need if n not in head)} "
+        raise FrfError(f"{option}: {path}: header lacks {', '.join(n for n in need if n not in head)} "
                        "(columns frequency_hz, magnitude_db, phase_deg)")
     cols = [head.index(n) for n in need]
     vals = []
@@ -646,18 +647,18 @@ def read_plant_csv(path: str | Path) -> tuple[FloatArray, ComplexArray]:
         try:
             v = [float(r[c]) for c in cols]
         except (ValueError, IndexError):
-            raise FrfError(f"--plant-frf: {path}: line {ln}: expected numbers in {', '.join(need)}") from None
+            raise FrfError(f"{option}: {path}: line {ln}: expected numbers in {', '.join(need)}") from None
         for name, x in zip(need, v):
             if not math.isfinite(x):
-                raise FrfError(f"--plant-frf: {path}: line {ln}: {name}: not a finite number ({x})")
+                raise FrfError(f"{option}: {path}: line {ln}: {name}: not a finite number ({x})")
         if v[0] <= 0.0:
-            raise FrfError(f"--plant-frf: {path}: line {ln}: frequency_hz: must be > 0 (got {v[0]:g})")
+            raise FrfError(f"{option}: {path}: line {ln}: frequency_hz: must be > 0 (got {v[0]:g})")
         if vals and v[0] <= vals[-1][0]:
-            raise FrfError(f"--plant-frf: {path}: line {ln}: frequency_hz: must increase strictly "
+            raise FrfError(f"{option}: {path}: line {ln}: frequency_hz: must increase strictly "
                            f"({v[0]:g} after {vals[-1][0]:g})")
         vals.append(v)
     if len(vals) < 3:
-        raise FrfError(f"--plant-frf: {path}: needs at least 3 rows (got {len(vals)})")
+        raise FrfError(f"{option}: {path}: needs at least 3 rows (got {len(vals)})")
     a = np.array(vals)
     h = 10.0 ** (a[:, 1] / 20.0) * np.exp(1j * np.deg2rad(a[:, 2]))
     return a[:, 0], h

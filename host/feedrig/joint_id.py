@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from pathlib import Path
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
@@ -27,11 +28,19 @@ from numpy.typing import NDArray
 from feedrig.rig import RigFileError, resolve_rig
 
 __all__ = ["JointEstimate", "FORMULA", "identify_joint", "rig_receptance", "read_frf_csv", "write_frf_csv",
-           "FRF_COLUMNS"]
+           "FRF_COLUMNS", "JOINT_KEYS", "write_joint_rig"]
 
 #: How c is computed, for every report of it.
 FORMULA = ("K = 4 pi^2 f_r^2 M, xi = (f_2 - f_1) / (2 f_r), c = 2 xi sqrt(K M) = 4 pi f_r xi M "
            "(the dimensionally correct form; the paper prints c = 4 M pi^2 f_r^2 xi, which is N/m, not N s/m)")
+
+#: ``joint-id --joint NAME``: the rig-file keys (flexible mechanics, per slider) an identified joint
+#: is written to: (stiffness [N/m], damping [N s/m])
+JOINT_KEYS = {
+    "bench-normal": ("mechanics.bench_joint.k_normal_n_m", "mechanics.bench_joint.c_normal_n_s_m"),
+    "bench-parallel": ("mechanics.bench_joint.k_parallel_n_m", "mechanics.bench_joint.c_parallel_n_s_m"),
+    "guide-z": ("mechanics.guide_joint.k_z_n_m", "mechanics.guide_joint.c_z_n_s_m"),
+}
 
 #: The columns of a frequency-response CSV.
 FRF_COLUMNS = ("frequency_hz", "magnitude_m_per_n")
@@ -128,3 +137,46 @@ def write_frf_csv(path: str | os.PathLike[str], f_hz: NDArray[np.float64], magni
         w.writerow(FRF_COLUMNS)
         for f, h in zip(f_hz, magnitude_m_per_n):
             w.writerow([repr(float(f)), repr(float(h))])
+
+
+def write_joint_rig(base: str | os.PathLike[str], out: str | os.PathLike[str], joint: str,
+                    estimate: JointEstimate, payload_kg: float | None = None) -> dict[str, float]:
+    """A copy of the rig file ``base`` with the joint ``joint`` (:data:`JOINT_KEYS`) set to the
+    identified stiffness and damping, written to ``out`` and loaded and assembled there (a
+    RigFileError naming the file and key if the plant refuses it). The file's stiffness is the
+    identified K divided by ``mechanics.scale.joint_stiffness`` (the assembly multiplies every
+    joint stiffness by it), so the rig's joint is the identified one; the damping is written as
+    identified. The values are the rig's per-slider joint, as the paper's Section 2.2.3 reads its
+    identification. Returns {key: value written}."""
+    import tomli_w
+
+    from feedrig.rig import check_rig
+    from feedrig.rig_overrides import OverrideError, apply_overrides, get_key, rig_document
+
+    if joint not in JOINT_KEYS:
+        raise ValueError(f"joint: one of {', '.join(JOINT_KEYS)} (got {joint!r})")
+    src = resolve_rig(base)
+    doc = rig_document(src)
+    mech = doc.get("mechanics")
+    if not isinstance(mech, dict) or mech.get("model") != "flexible":
+        raise ValueError(f"rig: {src}: the joints are keys of the built-in flexible mechanics "
+                         f"(mechanics.model = \"flexible\"; this rig's is {mech.get('model') if isinstance(mech, dict) else None!r})")
+    try:
+        scale = float(get_key(doc, "mechanics.scale.joint_stiffness"))
+    except KeyError:
+        scale = 1.0
+    k_key, c_key = JOINT_KEYS[joint]
+    values = {k_key: float(estimate.stiffness_n_per_m) / scale, c_key: float(estimate.damping_n_s_per_m)}
+    for key in values:  # a joint table the file leaves to its defaults: add it
+        mech.setdefault(key.split(".")[1], {})
+    try:
+        new = apply_overrides(doc, values, source=str(src))
+    except OverrideError as e:
+        raise ValueError(str(e)) from None
+    new["description"] = (f"{doc.get('description', '')} [joint-id: {joint} from f_r {estimate.f_r_hz:.6g} Hz, "
+                          f"xi {estimate.damping_ratio:.6g}, M {estimate.mass_kg:.6g} kg; base {src.name}]").strip()
+    dst = Path(out)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text(tomli_w.dumps(new))
+    check_rig(dst, payload_kg)
+    return values

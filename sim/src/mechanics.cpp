@@ -95,9 +95,14 @@ void validate_flexible_mechanics(const FlexibleMechanicsConfig& c, const std::st
   ck.within("payload.inertia_kg_m2", c.payload_inertia_kg_m2, 0.0, 1e3, "in");
   ck.within("workbench.rayleigh_beta_s", c.workbench_rayleigh_beta_s, 0.0, 1e-2, "in");
   ck.within("rail.rayleigh_beta_s", c.rail_rayleigh_beta_s, 0.0, 1e-2, "in");
-  ck.within("mirror.x_m", c.mirror_x_m, 0.0, lw, "on the workbench");
+  for (const auto& [k, x] : {std::pair<const char*, double>{"mirror.x_m", c.mirror_x_m}, {"encoder.x_m", c.encoder_x_m}}) {
+    ck.finite(k, x);
+    if (!(x >= 0.0 && x <= lw))
+      ck.fail(k, "the sensor at x " + fmt(x) + " m is off the workbench it sits on, which spans [0, " + fmt(lw) +
+                     "] m (workbench.length_m = " + fmt(lw) + "); give x_m in that range, or from_end_m (the distance " +
+                     "from the workbench's end face at x = length_m) to keep it there when the length changes");
+  }
   ck.within("mirror.z_m", c.mirror_z_m, -1.0, 1.0, "in");
-  ck.within("encoder.x_m", c.encoder_x_m, 0.0, lw, "on the workbench");
   ck.within("encoder.z_m", c.encoder_z_m, -1.0, 1.0, "in");
   ck.positive("guide_joint.k_y_n_m", c.guide_k_y_n_m);
   ck.positive("guide_joint.k_z_n_m", c.guide_k_z_n_m);
@@ -108,7 +113,7 @@ void validate_flexible_mechanics(const FlexibleMechanicsConfig& c, const std::st
   ck.positive("bench_joint.k_parallel_n_m", c.bench_k_parallel_n_m);
   ck.non_negative("bench_joint.c_normal_n_s_m", c.bench_c_normal_n_s_m);
   ck.non_negative("bench_joint.c_parallel_n_s_m", c.bench_c_parallel_n_s_m);
-  ck.int_at_least("modes", c.modes, 0);
+  ck.int_at_least("modes", c.modes, 0);  // the upper end (the modes the FE model has): build_flexible_modal_model
   ck.within("participation_tol", c.participation_tol, 0.0, 1.0, "in");
   ck.positive("scale.joint_stiffness", c.joint_stiffness_scale);
   ck.positive("scale.body_stiffness", c.body_stiffness_scale);
@@ -219,6 +224,31 @@ void read_body(TableReader& parent, const std::string& name, fe::BeamBody& b, in
   r.reject_unknown();
 }
 
+// A sensor on the workbench: x_m (from the workbench's left end) or from_end_m (from its
+// end face at x = length_m: the placement that follows the workbench's length), not both.
+void read_sensor(TableReader& parent, const std::string& name, double workbench_length_m, double& x_m,
+                 double& z_m) {
+  TableReader r(parent.sub(name), parent.key(name));
+  const toml::table& t = parent.sub(name);
+  const bool has_x = t.contains("x_m"), has_end = t.contains("from_end_m");
+  double from_end_m = 0.0;
+  r.real("x_m", x_m);
+  r.real("from_end_m", from_end_m);
+  r.real("z_m", z_m);
+  r.reject_unknown();
+  if (has_x && has_end)
+    throw RigError(r.key("from_end_m"), "not with " + r.key("x_m") + ": give the position once (x_m from the "
+                                        "workbench's left end, or from_end_m from its end face)");
+  if (has_end) {
+    const double lw = workbench_length_m;
+    if (!std::isfinite(from_end_m) || !(from_end_m >= 0.0 && from_end_m <= lw))
+      throw RigError(r.key("from_end_m"),
+                     "the sensor at " + fmt(from_end_m) + " m from the end face is off the workbench it sits on, "
+                     "which is " + fmt(lw) + " m long (workbench.length_m): from_end_m must lie in [0, " + fmt(lw) + "]");
+    x_m = lw - from_end_m;
+  }
+}
+
 }  // namespace
 
 FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std::string& key_prefix) {
@@ -250,18 +280,8 @@ FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std
     r.real("inertia_kg_m2", c.payload_inertia_kg_m2);
     r.reject_unknown();
   }
-  {
-    TableReader r(top.sub("mirror"), top.key("mirror"));
-    r.real("x_m", c.mirror_x_m);
-    r.real("z_m", c.mirror_z_m);
-    r.reject_unknown();
-  }
-  {
-    TableReader r(top.sub("encoder"), top.key("encoder"));
-    r.real("x_m", c.encoder_x_m);
-    r.real("z_m", c.encoder_z_m);
-    r.reject_unknown();
-  }
+  read_sensor(top, "mirror", c.workbench.length_m, c.mirror_x_m, c.mirror_z_m);
+  read_sensor(top, "encoder", c.workbench.length_m, c.encoder_x_m, c.encoder_z_m);
   {
     TableReader r(top.sub("guide_joint"), top.key("guide_joint"));
     r.real("k_y_n_m", c.guide_k_y_n_m);
@@ -570,7 +590,25 @@ FlexibleModes flexible_modes(const AssembledMechanics& a) {
 
 const char* const kXPoints[] = {"motor", "encoder", "mirror", "payload", "guide"};
 
+// The selection: ascending frequency, a mode whose X shape at any named point, times
+// sqrt(total mass), exceeds participation_tol in magnitude.
+std::vector<int> visible_modes(const AssembledMechanics& a, const FlexibleModes& f, const FlexibleMechanicsConfig& c) {
+  const double sq = std::sqrt(c.moving_mass_kg());
+  std::vector<int> out;
+  for (int i = 0; i < f.lambda.size(); ++i) {
+    double pmax = 0.0;
+    for (const char* p : kXPoints) pmax = std::max(pmax, std::abs(a.points.at(p).dot(f.phi.col(i))) * sq);
+    if (pmax > c.participation_tol) out.push_back(i);
+  }
+  return out;
+}
+
 }  // namespace
+
+int max_flexible_modes(const FlexibleMechanicsConfig& c) {
+  const AssembledMechanics a = assemble_flexible_mechanics(c, Reduction::kCraigBampton);
+  return std::min(static_cast<int>(visible_modes(a, flexible_modes(a), c).size()), kMaxFlexibleModes);
+}
 
 std::vector<double> flexible_frequencies_hz(const FlexibleMechanicsConfig& c, Reduction r) {
   const FlexibleModes f = flexible_modes(assemble_flexible_mechanics(c, r));
@@ -585,14 +623,20 @@ ModalModel build_flexible_modal_model(const FlexibleMechanicsConfig& c) {
   const double m_total = c.moving_mass_kg();
   const double sq = std::sqrt(m_total);
 
-  // Selection: ascending frequency, keep a mode if its X shape at any named
-  // point, times sqrt(total mass), exceeds participation_tol in magnitude.
-  std::vector<int> keep;
-  for (int i = 0; i < f.lambda.size() && static_cast<int>(keep.size()) < c.modes; ++i) {
-    double pmax = 0.0;
-    for (const char* p : kXPoints) pmax = std::max(pmax, std::abs(a.points.at(p).dot(f.phi.col(i))) * sq);
-    if (pmax > c.participation_tol) keep.push_back(i);
+  // Selection (visible_modes): the first c.modes of the modes visible at a named point.
+  const std::vector<int> visible = visible_modes(a, f, c);  // every mode the selection would keep
+  const int available = static_cast<int>(visible.size());
+  const int top = std::min(available, kMaxFlexibleModes);
+  if (c.modes > top) {
+    throw RigError("mechanics.modes",
+                   "out of range: " + std::to_string(c.modes) + " not in [0, " + std::to_string(top) + "]: the FE model has " +
+                       std::to_string(available) + " flexible modes visible at a named point (participation above " +
+                       "participation_tol = " + fmt(c.participation_tol) + ", of " + std::to_string(f.lambda.size()) +
+                       " after the Craig-Bampton reduction) and the plant takes at most " +
+                       std::to_string(kMaxFlexibleModes) + " (" + std::to_string(kMaxFlexibleModes + 1) +
+                       " modes with the rigid one)");
   }
+  const std::vector<int> keep(visible.begin(), visible.begin() + c.modes);
   const int nm = 1 + static_cast<int>(keep.size());
   const int n = static_cast<int>(a.M.rows());
   Eigen::MatrixXd phi(n, nm);

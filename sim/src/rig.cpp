@@ -450,6 +450,8 @@ ModalModel Rig::build_modal_model() const {
   throw RigError("mechanics.model", "unknown mechanics kind");
 }
 
+static_assert(kMaxFlexibleModes + 1 == kMaxModes, "the flexible builder keeps at most the plant's modes less the rigid one");
+
 PlantConfig Rig::plant_config() const {
   PlantConfig c;
   c.tick_s = 1.0 / tick_hz;

@@ -126,7 +126,11 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
     "joint-id": _num("--points", "2", "-1", "1e9") + _num("--band-hz", "150,100", "-1,100")
     + [("--mass-kg", ["--mass-kg", v]) for v in (*NUMBERS_BAD, "0", "-1", HUGE)]
     + [("--out", ["--out", "/proc/x"]), ("--out", ["--out", "{file}"]), ("--load-kg", ["--load-kg", "-1"]),
-       ("--load-kg", ["--load-kg", "nan"]), ("--at", ["--at", "bogus"])],
+       ("--load-kg", ["--load-kg", "nan"]), ("--at", ["--at", "bogus"]),
+       ("--joint", ["--joint", "bench-normal"]), ("--joint", ["--joint", "bogus", "--write-rig", "x.toml"]),
+       ("--write-rig", ["--write-rig", "x.toml"]),
+       ("--write-rig", ["--write-rig", "/nonexistent_dir/x.toml", "--joint", "bench-normal"]),
+       ("--write-rig", ["--write-rig", "{dir}", "--joint", "bench-normal"])],
     "demo": _num("--amplitude", "0", HUGE) + _num("--duration", "0", "-1", HUGE)
     + _num("--population", "0", "3", "-1") + _num("--generations", "-1"),
     "frf": _num("--amplitude", "0", "-1") + _num("--resolution-hz", "0", "-1", HUGE)
@@ -149,7 +153,9 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
             ("--bounds", ["--bounds", "mechanics.mass_kg=a:b"]), ("--bounds", ["--bounds", "mechanics.mass_kg=0:inf"]),
             ("--max-evaluations", ["--max-evaluations", "2"]), ("--max-evaluations", ["--max-evaluations", "x"]),
             ("--amplitude", ["--amplitude", "nan"]), ("--amplitude", ["--amplitude", "0"]),
-            ("--link", ["--link", "lcm"])],
+            ("--link", ["--link", "lcm"]),
+            ("--frf", ["--frf", "/nonexistent_dir/f.csv"]), ("--frf", ["--frf", "{dir}"]), ("--frf", ["--frf", "{file}"]),
+            ("--frf-loop", ["--frf-loop", "bogus"]), ("--frf-response", ["--frf-response", "bogus"])],
     "replay": [("--run", ["--run", v]) for v in ("0", "-1", "1.5", "abc")]
     + [("--trace-out", ["--trace-out", "/nonexistent_dir/x.csv"]), ("--trace-out", ["--trace-out", "{dir}"]),
        ("replay", [])],  # BASE's {file} is no recording: replay: ...

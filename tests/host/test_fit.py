@@ -158,3 +158,146 @@ def test_every_command_checks_every_key_and_names_the_file(tmp_path: Path, capsy
     neg.write_text(text.replace("mass_kg = 14.9 ", "mass_kg = -3 ", 1))
     assert main(["modal", "--rig", str(neg)]) == 2
     assert f"{neg}: mechanics.mass_kg: out of range" in capsys.readouterr().err
+
+
+@pytest.mark.unit
+def test_a_mode_count_the_mechanics_do_not_have_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """modes = 30 on paper-flexible (the FE model has fewer visible modes, the plant takes 23
+    flexible ones): exit 2 naming the file, the key, the range (issue 24: it passed silently)."""
+    text = resolve_rig("paper-flexible").read_text()
+    bad = tmp_path / "thirty.toml"
+    bad.write_text(text.replace("modes = 6 ", "modes = 30 ", 1))
+    assert "modes = 30 " in bad.read_text()
+    for argv in (["modal"], ["step", "--gains", "non_optimized"]):
+        assert main([*argv, "--rig", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert f"{bad}: mechanics.modes: out of range: 30 not in [0, " in err and "flexible modes visible" in err, err
+    # the shipped rigs load and build as before
+    for name in ("paper-rigid", "paper-flexible", "realistic"):
+        assert main(["modal", "--rig", name, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["modes"]
+
+
+@pytest.mark.unit
+def test_a_sensor_off_its_workbench_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = resolve_rig("paper-flexible").read_text()
+    enc = tmp_path / "encoder-off.toml"
+    enc.write_text(text.replace("[mechanics.encoder]\nx_m = 0.20", "[mechanics.encoder]\nx_m = 0.45", 1))
+    assert "x_m = 0.45" in enc.read_text()
+    assert main(["modal", "--rig", str(enc)]) == 2
+    err = capsys.readouterr().err
+    assert f"{enc}: mechanics.encoder.x_m: the sensor at x 0.45 m is off the workbench" in err, err
+    assert "spans [0, 0.4] m" in err
+    # the shipped mirror sits on the end face: a longer table takes it along (issue 24: it stayed behind)
+    assert main(["modal", "--rig", "paper-flexible", "--set", "mechanics.workbench.length_m=0.5", "--json"]) == 0
+    capsys.readouterr()
+    longer = derived_rig(resolve_rig("paper-flexible"), {"mechanics.workbench.length_m": 0.5})
+    assert rig_document(longer)["mechanics"]["mirror"] == {"from_end_m": 0.0, "z_m": 0.05}
+    assert main(["modal", "--rig", "paper-flexible", "--set", "mechanics.mirror.from_end_m=0.6"]) == 2
+    err = capsys.readouterr().err
+    assert "--set: mechanics.mirror.from_end_m: the sensor at 0.6 m from the end face is off the workbench" in err, err
+
+
+def _frf_csv(tmp_path: Path, name: str, rig: str | Path, argv: list[str]) -> Path:
+    """`feedrig frf` measured on the simulated rig (the drive's excitation, H1), as a CSV."""
+    out = tmp_path / name
+    assert main(["frf", "--rig", str(rig), "--gains", "non_optimized", *argv, "--csv-out", str(out), "--json"]) == 0
+    return out
+
+
+def test_fit_recovers_the_mass_from_a_measured_frf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The closed position loop of paper-rigid with its mass raised 30 %, measured by `feedrig frf`
+    (with 0.2 dB / 1 degree of scatter added); fitted from the unchanged rig by the model response."""
+    import time
+
+    changed = derived_rig(resolve_rig("paper-rigid"), {"mechanics.mass_kg": 14.9 * 1.3})
+    clean = _frf_csv(tmp_path, "closed.csv", changed, [])
+    capsys.readouterr()
+    # a measurement's scatter: 0.2 dB and 1 degree rms on every bin
+    rng = np.random.default_rng(24)
+    head = clean.read_text().splitlines()[0]
+    data = np.loadtxt(clean, delimiter=",", skiprows=1)
+    data[:, 1] += rng.normal(0.0, 0.2, data.shape[0])
+    data[:, 2] += rng.normal(0.0, 1.0, data.shape[0])
+    csv_path = tmp_path / "noisy.csv"
+    np.savetxt(csv_path, data, delimiter=",", header=head, comments="", fmt="%.17g")
+    out = tmp_path / "fit"
+    t0 = time.perf_counter()
+    rc = main(["fit", "--rig", "paper-rigid", "--frf", str(csv_path), "--gains", "non_optimized",
+               "--free", "mechanics.mass_kg", "--json", "--out", str(out)])
+    wall = time.perf_counter() - t0
+    res = json.loads(capsys.readouterr().out)
+    assert rc == 0, res
+    err = res["fitted"]["mechanics.mass_kg"] / (14.9 * 1.3) - 1.0
+    with capsys.disabled():
+        print(f"\nfrf fit mass: {res['fitted']['mechanics.mass_kg']:.6g} kg (true {14.9 * 1.3:.6g}, error {err:+.3%}), "
+              f"{res['evaluations']} evaluations, {wall:.2f} s, rms log ratio {res['rms_frf_start']:.3g} -> "
+              f"{res['rms_frf_fit']:.3g}")
+    assert abs(err) < 0.05
+    assert res["frf_response"] == "position.closed" and res["frf_points"] > 10
+    assert res["rms_frf_fit"] < 0.3 * res["rms_frf_start"]
+    lo, hi = res["ci95"]["mechanics.mass_kg"]
+    assert lo < 14.9 * 1.3 < hi
+    assert res["rms_start_m"] is None and res["samples"] == 0 and res["identifiable"]
+    assert wall < 60.0
+    assert (out / "calibrated.toml").is_file() and (out / "fit_frf.png").is_file() and not (out / "fit.png").exists()
+    assert rig_document(out / "calibrated.toml")["mechanics"]["mass_kg"] == res["fitted"]["mechanics.mass_kg"]
+
+
+def test_fit_recovers_a_joint_stiffness_from_a_plant_frf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """paper-flexible's workbench-slider joint (parallel) 40 % stiffer, its plant response (current
+    command to encoder) measured by `feedrig frf --response plant`; the stiffness fitted from the
+    shipped rig, and with a step trace of the same rig beside it."""
+    import time
+
+    key = "mechanics.bench_joint.k_parallel_n_m"
+    truth = 1.38e5 * 1.4
+    changed = derived_rig(resolve_rig("paper-flexible"), {key: truth})
+    csv_path = _frf_csv(tmp_path, "plant.csv", changed, ["--response", "plant", "--band-hz", "20,1000"])
+    capsys.readouterr()
+    t0 = time.perf_counter()
+    rc = main(["fit", "--rig", "paper-flexible", "--frf", str(csv_path), "--frf-response", "plant",
+               "--gains", "non_optimized", "--free", key, "--json", "--out", str(tmp_path / "fit")])
+    wall = time.perf_counter() - t0
+    res = json.loads(capsys.readouterr().out)
+    assert rc == 0, res
+    err = res["fitted"][key] / truth - 1.0
+    with capsys.disabled():
+        print(f"\nfrf fit {key}: {res['fitted'][key]:.6g} (true {truth:.6g}, error {err:+.3%}), "
+              f"{res['evaluations']} evaluations, {wall:.2f} s")
+    assert abs(err) < 0.05 and res["frf_response"] == "plant.encoder_m_per_a"
+    # the step and the FRF together
+    step = _step(changed)
+    step_csv = tmp_path / "step.csv"
+    step.to_csv(step_csv)
+    t0 = time.perf_counter()
+    rc = main(["fit", "--rig", "paper-flexible", "--frf", str(csv_path), "--frf-response", "plant",
+               "--trace", str(step_csv), "--amplitude", "0.1", "--gains", "non_optimized", "--free", key,
+               "--json", "--out", str(tmp_path / "both")])
+    wall2 = time.perf_counter() - t0
+    both = json.loads(capsys.readouterr().out)
+    assert rc == 0, both
+    with capsys.disabled():
+        print(f"\nfrf + step fit {key}: {both['fitted'][key]:.6g} (error {both['fitted'][key] / truth - 1.0:+.3%}), "
+              f"{both['evaluations']} evaluations, {wall2:.2f} s")
+    assert both["fitted"][key] == pytest.approx(truth, rel=0.05)
+    assert both["rms_fit_m"] is not None and both["rms_frf_fit"] is not None
+
+
+@pytest.mark.unit
+def test_fit_frf_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from feedrig.fit import FrfData, read_frf
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frequency_hz,magnitude_db,phase_deg\n10,0,0\n5,0,0\n20,0,0\n")
+    with pytest.raises(ValueError, match=f"frf: {bad}: line 3: frequency_hz: must increase"):
+        read_frf(bad)
+    with pytest.raises(ValueError, match="frf: response: one of"):
+        FrfData(np.array([1.0, 2.0, 3.0]), np.ones(3, dtype=complex), response="bode")
+    with pytest.raises(ValueError, match="trace: give a measured step"):
+        fit_rig("paper-rigid", None, GAINS, ["mechanics.mass_kg"])
+    assert main(["fit", "--rig", "paper-rigid", "--gains", "non_optimized", "--free", "mechanics.mass_kg"]) == 2
+    assert "give --trace FILE.csv (a measured step) or --frf FILE.csv" in capsys.readouterr().err
+    assert main(["fit", "--rig", "paper-rigid", "--gains", "non_optimized", "--free", "mechanics.mass_kg",
+                 "--frf", str(bad)]) == 2
+    assert capsys.readouterr().err.startswith(f"feedrig: --frf: {bad}: line 3")

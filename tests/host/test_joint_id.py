@@ -97,3 +97,68 @@ def test_bad_frf_files_name_what_is_wrong(tmp_path: Path, text: str, needle: str
     p.write_text(text)
     rc, r = _cli(capsys, "joint-id", "--frf", str(p), "--mass-kg", "1")
     assert rc == 2 and needle in r["error"], r
+
+
+def test_write_rig_puts_the_measured_joint_into_a_copy_of_the_rig(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """joint-id --write-rig (issue 24): the identified K and c in a copy of the rig, which loads and
+    gives them back; the stiffness divided by the rig's joint-stiffness scale."""
+    from feedrig.rig_overrides import get_key, rig_document
+
+    _sdof_csv(tmp_path / "frf.csv", 14.9, 2.76e6 * 1.2, 150.0)
+    out = tmp_path / "identified.toml"
+    rc, r = _cli(capsys, "joint-id", "--frf", str(tmp_path / "frf.csv"), "--mass-kg", "14.9", "--rig", "paper-flexible",
+                 "--joint", "bench-normal", "--write-rig", str(out))
+    assert rc == 0 and r["source"]["kind"] == "measured" and r["rig_file"] == str(out) and r["joint"] == "bench-normal"
+    k_key, c_key = "mechanics.bench_joint.k_normal_n_m", "mechanics.bench_joint.c_normal_n_s_m"
+    assert r["written"] == {k_key: r["stiffness_n_per_m"], c_key: r["damping_n_s_per_m"]}
+    assert r["stiffness_n_per_m"] == pytest.approx(2.76e6 * 1.2, rel=0.01)
+    doc = rig_document(out)
+    assert get_key(doc, k_key) == r["stiffness_n_per_m"] and get_key(doc, c_key) == r["damping_n_s_per_m"]
+    base = rig_document(resolve_rig("paper-flexible"))
+    assert get_key(doc, "mechanics.bench_joint.k_parallel_n_m") == get_key(base, "mechanics.bench_joint.k_parallel_n_m")
+    assert "joint-id: bench-normal" in doc["description"]
+    # the output rig loads (every key checked, the mechanics built) and runs
+    assert main(["modal", "--rig", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["modes"]
+    assert main(["step", "--rig", str(out), "--gains", "non_optimized", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["fitness"] > 0
+    # the assembly scales every joint stiffness: the file gets K / scale, the rig's joint is K
+    assert "scale" not in base["mechanics"]
+    scaled = tmp_path / "scaled.toml"
+    scaled.write_text(resolve_rig("paper-flexible").read_text() + "\n[mechanics.scale]\njoint_stiffness = 2.0\n")
+    out2 = tmp_path / "identified-scaled.toml"
+    rc, r2 = _cli(capsys, "joint-id", "--frf", str(tmp_path / "frf.csv"), "--mass-kg", "14.9", "--rig", str(scaled),
+                  "--joint", "bench-normal", "--write-rig", str(out2))
+    assert rc == 0 and get_key(rig_document(out2), k_key) == r2["stiffness_n_per_m"] / 2.0
+
+
+def test_write_rig_from_the_rigs_own_response(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Simulated on a rig with its parallel joint changed, written into the shipped rig: the
+    written rig's own response identifies the same joint again."""
+    from feedrig.rig_overrides import derived_rig, get_key, rig_document
+
+    changed = derived_rig(resolve_rig("paper-flexible"), {"mechanics.bench_joint.k_parallel_n_m": 1.38e5 * 1.5})
+    argv = ["--band-hz", "100,200", "--mass-kg", "10", "--relative-to", "motor"]
+    rc, r = _cli(capsys, "joint-id", "--rig", str(changed), *argv)
+    assert rc == 0
+    out = tmp_path / "id.toml"
+    rc, w = _cli(capsys, "joint-id", "--frf", str(_write(tmp_path, changed, r)), "--mass-kg", "10",
+                 "--rig", "paper-flexible", "--joint", "bench-parallel", "--write-rig", str(out))
+    assert rc == 0 and w["stiffness_n_per_m"] == pytest.approx(r["stiffness_n_per_m"], rel=1e-9)
+    assert get_key(rig_document(out), "mechanics.bench_joint.k_parallel_n_m") == w["stiffness_n_per_m"]
+    assert get_key(rig_document(out), "mechanics.bench_joint.c_parallel_n_s_m") == w["damping_n_s_per_m"]
+    # a rigid rig has no joints to write
+    rc = main(["joint-id", "--frf", str(tmp_path / "rcpt.csv"), "--mass-kg", "10", "--rig", "paper-rigid",
+               "--joint", "bench-parallel", "--write-rig", str(tmp_path / "x.toml")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--write-rig" in err and 'mechanics.model = "flexible"' in err, err
+    assert not (tmp_path / "x.toml").exists()
+
+
+def _write(tmp_path: Path, rig: Path, r: dict) -> Path:  # type: ignore[type-arg]
+    f = np.linspace(r["source"]["band_hz"][0], r["source"]["band_hz"][1], r["source"]["points"])
+    h = np.abs(rig_receptance(rig, f, at="mirror", force_at="motor", relative_to="motor"))
+    p = tmp_path / "rcpt.csv"
+    write_frf_csv(p, f, h)
+    return p

@@ -1,7 +1,7 @@
 // How many modes are enough (issue 16): the truncation error the mode count
 // leaves in the force-to-encoder receptance, against the model with every mode
-// the plant can take (23 flexible), on the paper-flexible mechanics. The rule
-// documented in docs/mechanics.md ("Mode count") is checked here.
+// the FE model has visible at a point (max_flexible_modes: 22 flexible), on the
+// paper-flexible mechanics. The rule documented in docs/mechanics.md ("Mode count") is checked here.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -35,7 +35,7 @@ double max_db_error(const ModalModel& m, const ModalModel& ref, double f_lo, dou
 
 TEST_CASE("mode count: the truncation error the retained modes leave below 1 kHz", "[mechanics]") {
   FlexibleMechanicsConfig c = load_rig_by_name("paper-flexible").flexible;
-  c.modes = 23;
+  c.modes = max_flexible_modes(c);  // every mode the FE model has visible (22 here)
   const ModalModel ref = build_flexible_modal_model(c);
   REQUIRE(ref.omega_rad_s.size() >= 20);  // every mode the selection keeps (visible at a point)
   double e6 = 0.0, e12 = 0.0;
@@ -61,7 +61,7 @@ TEST_CASE("mode count: the error the default rule leaves on the realistic axis",
   // the same measure on the catalogue axis (103.4 kg table, 65 kg primary, HG35
   // rails); its numbers are stated in docs/mechanics.md ("Mode count")
   FlexibleMechanicsConfig c = load_rig_by_name("realistic").flexible;
-  c.modes = 23;
+  c.modes = max_flexible_modes(c);  // every mode the FE model has visible
   const ModalModel ref = build_flexible_modal_model(c);
   REQUIRE(ref.omega_rad_s.size() >= 20);
   double e6 = 0.0, e6_5k = 0.0, e12 = 0.0;

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from feedrig.cli import UsageError, emit, float_option, int_option, parse_float_list
+from feedrig.joint_id import JOINT_KEYS
 
 POINTS = ("motor", "encoder", "mirror", "payload", "guide")
 
@@ -33,6 +34,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="--rig: displacement relative to this point (default motor: takes out the free axis' "
                         "rigid-body motion); none for the absolute receptance")
     p.add_argument("--force-at", default="motor", choices=POINTS, help="--rig: where the force acts (default motor)")
+    p.add_argument("--write-rig", default=None, metavar="OUT.toml",
+                   help="write a copy of the --rig file with the identified stiffness and damping in --joint's keys "
+                        "(with --frf, --rig is then only that base rig, not simulated)")
+    p.add_argument("--joint", default=None, choices=sorted(JOINT_KEYS),
+                   help="--write-rig: the joint the response identifies: " + "; ".join(
+                       f"{n}: {k}, {c}" for n, (k, c) in sorted(JOINT_KEYS.items())))
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="write frf.csv, joint.json and joint.png (|H| with f_r and the half-power points) into DIR")
@@ -42,7 +49,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def run(args: argparse.Namespace) -> int:
     from feedrig.joint_id import identify_joint, read_frf_csv, rig_receptance
 
-    if (args.frf is None) == (args.rig is None):
+    if args.write_rig is not None:
+        if args.joint is None:
+            raise UsageError(f"--joint: needed with --write-rig (one of {', '.join(sorted(JOINT_KEYS))}: the rig-file "
+                             "keys the identified K and c go to)")
+        if args.rig is None:
+            raise UsageError("--write-rig: needs --rig, the rig file the identified joint is written into")
+    elif args.joint is not None:
+        raise UsageError("--joint: only with --write-rig OUT.toml")
+    base_only = args.write_rig is not None and args.frf is not None  # --rig is the base, not simulated
+    if (args.frf is None) == (args.rig is None) and not base_only:
         raise UsageError("joint-id: give exactly one of --frf FILE.csv (measured) or --rig RIG --band-hz F1,F2 (simulated)")
     if not (np.isfinite(args.mass_kg) and args.mass_kg > 0.0):
         raise UsageError(f"--mass-kg: must be finite and > 0 kg (got {args.mass_kg!r})")
@@ -81,6 +97,15 @@ def run(args: argparse.Namespace) -> int:
         hint = "" if args.frf is not None else " (`feedrig modal --rig ...` lists the modes)"
         raise UsageError(f"{where}: {str(err).removeprefix('joint_id: ')}{hint}") from None
     result = {"source": source, **e.as_dict()}
+    if args.write_rig is not None:
+        from feedrig.joint_id import write_joint_rig
+        from feedrig.rig import RigFileError
+
+        try:
+            written = write_joint_rig(args.rig, args.write_rig, args.joint, e, args.load_kg)
+        except (ValueError, RigFileError) as err:
+            raise UsageError(f"--write-rig {args.write_rig}: {str(err).removeprefix('rig: ')}") from None
+        result.update({"rig_file": str(args.write_rig), "joint": args.joint, "written": written})
     if args.out:
         _write_out(Path(args.out), f, h, result)
     text = "\n".join([
@@ -89,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
         f"stiffness K            {e.stiffness_n_per_m:12.6g} N/m",
         f"damping ratio xi       {e.damping_ratio:12.6g}",
         f"damping c              {e.damping_n_s_per_m:12.6g} N s/m",
-        f"({result['formula']})"])
+        f"({result['formula']})"]
+        + ([f"written to {args.write_rig}: " + ", ".join(f"{k} = {v:.6g}" for k, v in result["written"].items())]
+           if args.write_rig is not None else []))
     emit(args, result, text)
     return 0
 

@@ -103,6 +103,7 @@ def write_mode_files(args: argparse.Namespace, result: dict[str, Any], info: dic
 
 def run(args: argparse.Namespace) -> int:
     from feedrig import _native
+    from feedrig.errors import rig_file_error
     from feedrig.rig import RigFileError, resolve_rig
 
     if args.link != "linked":
@@ -121,8 +122,8 @@ def run(args: argparse.Namespace) -> int:
             pre = None
         if args.export:
             _native.export_modal(str(path), args.load_kg, args.export)
-    except _native.RigFileError as e:
-        raise RigFileError(str(e)) from None
+    except _native.RigFileError as e:  # e.g. a mode count the mechanics do not have: name the file
+        raise rig_file_error(path, e) from None
     except RuntimeError as e:  # a value that only fails once the mechanics are assembled
         raise RigFileError(f"rig: {path}: {e}") from None
     lines = [f"rig {info['name']} ({info['mechanics']}), payload {info['payload_kg']:g} kg", ""]

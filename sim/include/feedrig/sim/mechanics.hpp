@@ -18,6 +18,10 @@ namespace feedrig::sim {
 // 3.98 + 9.72 + 2 * 0.60 = 14.9 kg (Actuators 2023, 12, 233).
 // X positions on the workbench are measured from its left end; z offsets are
 // heights above the workbench neutral axis (mid-height).
+// The most flexible modes a FlexibleMechanicsConfig may keep: the plant takes at most
+// kMaxModes (plant.hpp) modes, the rigid one included.
+inline constexpr int kMaxFlexibleModes = 23;
+
 struct FlexibleMechanicsConfig {
   // Workbench: aluminium plate 0.40 x 0.30 x 0.030 m (9.72 kg).
   fe::BeamBody workbench{0.40, 0.30, 0.030, 70e9, 2700.0, 20};
@@ -115,8 +119,14 @@ FlexibleMechanicsConfig parse_flexible_mechanics(const toml::table& t, const std
 // points outside a body, fewer than two distinct sliders, no bolt, ...
 void validate_flexible_mechanics(const FlexibleMechanicsConfig& c, const std::string& key_prefix = "");
 
-// The built-in flexible model (validated first).
+// The built-in flexible model (validated first). Keeps the first c.modes flexible
+// modes visible at a named point; RigError("mechanics.modes") naming the range when
+// c.modes exceeds max_flexible_modes(c).
 ModalModel build_flexible_modal_model(const FlexibleMechanicsConfig& c);
+
+// The largest `modes` c takes: the modes of its FE model visible at a named point
+// (participation above participation_tol), at most kMaxFlexibleModes.
+int max_flexible_modes(const FlexibleMechanicsConfig& c);
 
 // One mode, omega 0, zero damping, every point shape 1/sqrt(mass_kg).
 ModalModel build_rigid_modal_model(double mass_kg);
