@@ -301,3 +301,24 @@ def test_fit_frf_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["fit", "--rig", "paper-rigid", "--gains", "non_optimized", "--free", "mechanics.mass_kg",
                  "--frf", str(bad)]) == 2
     assert capsys.readouterr().err.startswith(f"feedrig: --frf: {bad}: line 3")
+
+
+def test_fit_frf_from_python_and_the_trade_off_warning() -> None:
+    """fit_rig(frf=FrfData(...)) from Python; a rigid axis's closed loop sees K_F and the mass only
+    as their ratio, so fitting both warns (as the step does)."""
+    from feedrig.fit import FrfData
+    from feedrig.frf import LinearModel
+
+    f = np.geomspace(5.0, 2000.0, 80)
+    changed = derived_rig(resolve_rig("paper-rigid"), {"mechanics.mass_kg": 12.0})
+    h = LinearModel(changed, GAINS).responses(f)["position.closed"]
+    data = FrfData(f, h, "position", "closed", "model")
+    res = fit_rig("paper-rigid", None, GAINS, ["mechanics.mass_kg"], frf=data)
+    assert res.fitted["mechanics.mass_kg"] == pytest.approx(12.0, rel=1e-6) and res.identifiable
+    both = fit_rig("paper-rigid", None, GAINS, ["mechanics.mass_kg", "motor.thrust_constant_n_a"], frf=data,
+                   max_evaluations=60)
+    assert not both.identifiable
+    assert any("mechanics.mass_kg and motor.thrust_constant_n_a trade off" in w and "frequency response" in w
+               for w in both.warnings), both.warnings
+    assert both.fitted["motor.thrust_constant_n_a"] / both.fitted["mechanics.mass_kg"] == pytest.approx(94.9 / 12.0,
+                                                                                                        rel=1e-3)
