@@ -78,6 +78,7 @@ __all__ = [
     "check_link_pairs",
 ]
 
+
 def _batch_supported(spec: RigSpec) -> bool:
     from feedrig.batch import supported
 
