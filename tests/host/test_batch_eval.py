@@ -230,7 +230,10 @@ def test_batch_path_equals_the_process_pool() -> None:
             if not native:
                 ev.wait_ready()
             runs.append(tune(ev, "de", seed=2, population=10, generations=3))
-            assert ev.chunks_pool > 0  # the other thread / the worker process really ran some of it
+            if native:  # the batch path ran it (which thread scored what depends on the machine's load)
+                assert ev.native_batch and ev._native is not None and ev._native.runs > 0
+            else:
+                assert ev.chunks_pool > 0  # the worker process really ran some of it
     a, b = runs
     assert [(r.gains, r.reason) for r in a.records] == [(r.gains, r.reason) for r in b.records]
     for x, y in zip(a.records, b.records):
