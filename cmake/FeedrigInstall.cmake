@@ -10,7 +10,7 @@
 #   bin/                 feedrig-fw, feedrig-plant (component lcm), feedrig-can-fw,
 #                        feedrig-can-plant (component can)
 #   share/feedrig/canopen/, can/, modelica/  the drive's EDS, the bus's DBCs, the Modelica models
-#   share/feedrig/lcm_types/  the *.lcm types, their Python binding (python/feedrig/) and,
+#   share/feedrig/lcm_types/  the *.lcm types, their Python binding (python/feedrig_lcm/) and,
 #                        where a JDK was found, the Java one (feedrig_lcmtypes.jar, for lcm-spy)
 # The wheel (pip install ., pyproject.toml: scikit-build-core, SKBUILD set) is this same
 # install with the directories under feedrig/ inside site-packages (feedrig/bin, feedrig/lib,
@@ -94,7 +94,7 @@ if(FEEDRIG_LCM)
           COMPONENT lcm FILES_MATCHING PATTERN "*.h")
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/lcm_types/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types
           COMPONENT lcm FILES_MATCHING PATTERN "*.lcm")
-  install(DIRECTORY ${PROJECT_BINARY_DIR}/lcm_types/python/feedrig/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types/python/feedrig
+  install(DIRECTORY ${PROJECT_BINARY_DIR}/lcm_types/python/feedrig_lcm/ DESTINATION ${CMAKE_INSTALL_DATADIR}/feedrig/lcm_types/python/feedrig_lcm
           COMPONENT lcm FILES_MATCHING PATTERN "*.py")
   if(TARGET feedrig_lcmtypes_java)
     include(UseJava)

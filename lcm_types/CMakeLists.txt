@@ -71,7 +71,7 @@ if(FEEDRIG_LCM_JAVA AND TARGET lcm-java)
     set(_java_sources)
     foreach(f ${FEEDRIG_LCM_FILES})
       get_filename_component(t ${f} NAME_WE)
-      list(APPEND _java_sources ${_gen}/java/feedrig/${t}.java)
+      list(APPEND _java_sources ${_gen}/java/feedrig_lcm/${t}.java)
     endforeach()
     add_custom_command(
       OUTPUT ${_java_sources}

@@ -120,11 +120,11 @@ def lcm_types_dir() -> Path:
 
 
 def lcm_python_types_dir() -> Path:
-    """The lcm-gen Python package ``feedrig`` of the message types (its folder)."""
+    """The lcm-gen Python package ``feedrig_lcm`` of the message types (its folder)."""
     b = build_dir()
     if b is not None:
-        return b / "lcm_types" / "python" / "feedrig"
-    return share_dir() / "lcm_types" / "python" / "feedrig"
+        return b / "lcm_types" / "python" / "feedrig_lcm"
+    return share_dir() / "lcm_types" / "python" / "feedrig_lcm"
 
 
 def program_path(name: str) -> Path:

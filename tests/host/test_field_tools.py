@@ -60,4 +60,4 @@ def test_the_java_lcm_types_are_built_where_a_jdk_is(repo_root: Path) -> None:
     import zipfile
 
     names = set(zipfile.ZipFile(jar).namelist())
-    assert "feedrig/lcmt_trace_chunk.class" in names and "feedrig/lcmt_sensors.class" in names
+    assert "feedrig_lcm/lcmt_trace_chunk.class" in names and "feedrig_lcm/lcmt_sensors.class" in names

@@ -49,7 +49,7 @@ def test_the_two_pyproject_files_declare_the_same_package(repo_root: Path) -> No
     dev = tl.loads((repo_root / "host" / "pyproject.toml").read_text())["project"]
     for k in ("name", "version", "requires-python", "dependencies", "optional-dependencies", "scripts"):
         assert top[k] == dev[k], k
-    assert set(top["optional-dependencies"]) == {"modelica", "peers", "dev"}
+    assert set(top["optional-dependencies"]) == {"modelica", "peers", "dev", "dask"}
     import feedrig
 
     assert feedrig.__version__ == top["version"]
@@ -81,8 +81,8 @@ def test_the_wheel_holds_the_native_parts_and_the_files(wheel: Path) -> None:
             "feedrig/share/feedrig/rigs/realistic.toml", "feedrig/share/feedrig/canopen/feedrig-drive.eds",
             "feedrig/share/feedrig/can/feedrig.dbc", "feedrig/share/feedrig/can/feedrig-classic.dbc",
             "feedrig/share/feedrig/lcm_types/lcmt_sensors.lcm",
-            "feedrig/share/feedrig/lcm_types/python/feedrig/__init__.py",
-            "feedrig/share/feedrig/lcm_types/python/feedrig/lcmt_trace_chunk.py",
+            "feedrig/share/feedrig/lcm_types/python/feedrig_lcm/__init__.py",
+            "feedrig/share/feedrig/lcm_types/python/feedrig_lcm/lcmt_trace_chunk.py",
             "feedrig/share/feedrig/modelica/Fig8Control.mo",
             "feedrig/lib/cmake/feedrig/feedrigConfig.cmake", "feedrig/include/feedrig/fr_plant.h"]
     missing = [n for n in need if n not in names]
@@ -91,7 +91,7 @@ def test_the_wheel_holds_the_native_parts_and_the_files(wheel: Path) -> None:
     assert not any("__pycache__" in n or n.startswith(("build", "tests/")) for n in names)
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     text = zipfile.ZipFile(wheel).read(meta).decode()
-    for extra in ("modelica", "peers", "dev"):
+    for extra in ("modelica", "peers", "dev", "dask"):
         assert f"Provides-Extra: {extra}" in text
     # the programs name no build machine path (RUNPATH relative to $ORIGIN)
     for prog in ("feedrig-fw", "feedrig-plant"):
