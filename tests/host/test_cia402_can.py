@@ -15,6 +15,7 @@ tick, and its ticks) is run by the rig's own CAN link beside the master.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import subprocess
 import time
@@ -118,6 +119,8 @@ def test_base_node_402_drives_the_rehearsal_drive(rig_and_master, tmp_path: Path
     target = node.rpdo[3]["Target position"]
     candump = None
     log_path = tmp_path / "csp.log"
+    if os.environ.get("FEEDRIG_CAN_VM_GUEST"):  # the VM has can-utils (scripts/can-vm.sh): the capture must run
+        assert shutil.which("candump"), "no candump in the CAN VM: scripts/can-vm.sh installs can-utils"
     if shutil.which("candump"):
         log_file = open(log_path, "w")  # noqa: SIM115
         candump = subprocess.Popen(["candump", "-L", f"{lk.can_if},401:7FF,381:7FF,281:7FF,301:7FF"],
@@ -150,6 +153,8 @@ def test_base_node_402_drives_the_rehearsal_drive(rig_and_master, tmp_path: Path
                     positions.append(db.decode_message(frame.frame_id, frame.data)["position_actual"])
         assert targets[:3] == [5010, 5020, 5030] and targets[-1] == 8000, targets[:5]
         assert len(positions) >= 1000 and abs(positions[-1] - 8000) <= 5
+        print(f"candump -L capture of the CSP run decoded with {DBC_PATH.name}: {len(targets)} TARGET_POSITION, "
+              f"{len(positions)} position TPDOs, last {positions[-1]} user units")
 
     # --- quick stop: 11, then 12 once the quick stop ramp (option 2) has stopped the axis
     node.state = "QUICK STOP ACTIVE"

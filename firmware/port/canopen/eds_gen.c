@@ -146,7 +146,7 @@ int main(void)
            "ProductNumber=0x0000FEED\nRevisionNumber=0x00010000\nOrderCode=feedrig-drive\n"
            "BaudRate_10=0\nBaudRate_20=0\nBaudRate_50=0\nBaudRate_125=0\nBaudRate_250=0\n"
            "BaudRate_500=1\nBaudRate_800=0\nBaudRate_1000=1\nSimpleBootUpMaster=0\nSimpleBootUpSlave=1\n"
-           "Granularity=0\nDynamicChannelsSupported=0\nGroupMessaging=0\nNrOfRXPDO=4\nNrOfTXPDO=4\n"
+           "Granularity=8\nDynamicChannelsSupported=0\nGroupMessaging=0\nNrOfRXPDO=4\nNrOfTXPDO=4\n"
            "LSS_Supported=0\nCANopenFD=0\n\n");
     printf("[DummyUsage]\nDummy0001=0\nDummy0002=0\nDummy0003=0\nDummy0004=0\nDummy0005=0\n"
            "Dummy0006=0\nDummy0007=0\n\n");
