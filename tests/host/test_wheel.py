@@ -109,7 +109,7 @@ def test_the_wheel_holds_the_native_parts_and_the_files(wheel: Path) -> None:
     assert not any("__pycache__" in n or n.startswith(("build", "tests/")) for n in names)
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     text = zipfile.ZipFile(wheel).read(meta).decode()
-    for extra in ("modelica", "peers", "dev"):
+    for extra in ("modelica", "peers", "dev", "dask"):
         assert f"Provides-Extra: {extra}" in text
     # the programs name no build machine path (RUNPATH relative to $ORIGIN)
     for prog in ("feedrig-fw", "feedrig-plant"):
