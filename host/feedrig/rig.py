@@ -529,6 +529,7 @@ class Rig:
 
 
 def crc32_f64(samples: FloatArray) -> int:
+    """The CRC-32 of samples as little-endian float64 (a trace chunk's ``crc32`` field)."""
     return zlib.crc32(np.ascontiguousarray(samples, dtype="<f8").tobytes()) & 0xFFFFFFFF
 
 
