@@ -206,7 +206,7 @@ class PlantNode {
       rtt_.add_ns(t_back - t_send);
       bool missed = false;
       if (period_ns_ && stats_.answered(tick, t_send, t_back, release, deadline_ns_)) {
-        ++deadline_misses_;
+        ++counters_.deadline_misses;
         ++deadline_misses_run_;
         missed = true;
       }
@@ -358,7 +358,7 @@ class PlantNode {
   }
 
   void refuse(const lcmt_sim_control& m, const std::string& reason) {
-    ++requests_refused_;
+    ++counters_.requests_refused;
     reply(m.request_id, m.op, lcmt_sim_reply::REFUSED, false, lcmport::kCodeBadArgument, reason);
   }
 
@@ -384,15 +384,9 @@ class PlantNode {
     r.actuation_out_of_order = actuation_out_of_order_;
     r.actuation_timeouts = actuation_timeouts_;
     r.actuation_sample_missing = actuation_sample_missing_;
-    r.decode_errors = decode_errors_;
-    r.requests_refused = requests_refused_;
+    lcmport::fill_port_status(r, counters_, opt_.realtime_hz, jitter_, setup_);
     r.injected_drops = injected_drops_;
     r.injected_duplicates = injected_duplicates_;
-    r.realtime_hz = opt_.realtime_hz;
-    r.deadline_misses = deadline_misses_;
-    r.jitter_p50_us = jitter_.quantile_us(0.50);
-    r.jitter_p99_us = jitter_.quantile_us(0.99);
-    r.jitter_max_us = jitter_.max_us();
     r.rtt_p50_us = rtt_.quantile_us(0.50);
     r.rtt_p99_us = rtt_.quantile_us(0.99);
     r.rtt_max_us = rtt_.max_us();
@@ -405,9 +399,6 @@ class PlantNode {
     r.period_jitter_p50_us = stats_.jitter.quantile_us(0.50);
     r.period_jitter_p99_us = stats_.jitter.quantile_us(0.99);
     r.period_jitter_max_us = stats_.jitter.max_us();
-    r.sched = setup_.sched();
-    r.memory_locked = setup_.memory_locked;
-    r.cpu = setup_.cpu;
     pub_.publish(ch_reply_, r);
   }
 
@@ -445,8 +436,8 @@ class PlantNode {
 
   // A message that does not decode: counted, and refused with a reason.
   void undecodable(const std::string& reason) {
-    ++decode_errors_;
-    ++requests_refused_;
+    ++counters_.decode_errors;
+    ++counters_.requests_refused;
     reply(-1, 0, lcmt_sim_reply::REFUSED, false, lcmport::kCodeBadArgument, reason);
     if (!opt_.quiet) std::fprintf(stderr, "%s: %s\n", kProg, reason.c_str());
   }
@@ -494,9 +485,9 @@ class PlantNode {
 
   // counters
   int64_t actuation_received_ = 0, actuation_duplicates_ = 0, actuation_out_of_order_ = 0,
-          actuation_timeouts_ = 0, actuation_sample_missing_ = 0, decode_errors_ = 0,
-          requests_refused_ = 0, injected_drops_ = 0, injected_duplicates_ = 0, deadline_misses_ = 0,
-          deadline_misses_run_ = 0;
+          actuation_timeouts_ = 0, actuation_sample_missing_ = 0, injected_drops_ = 0,
+          injected_duplicates_ = 0, deadline_misses_run_ = 0;
+  lcmport::PortCounters counters_;  // the ones the drive keeps too
   lcmport::LatencyHistogram rtt_, jitter_;
 };
 

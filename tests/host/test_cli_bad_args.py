@@ -186,6 +186,21 @@ def test_every_sub_command_has_bad_argument_cases() -> None:
     assert set(sub.choices) == set(CASES) == set(BASE)  # a new sub-command needs its row here
 
 
+def _import_every_module() -> None:
+    import importlib
+    import pkgutil
+
+    import feedrig
+
+    for m in pkgutil.walk_packages(feedrig.__path__, "feedrig."):
+        if m.name.endswith("__main__"):  # the CLI itself, run on import
+            continue
+        try:
+            importlib.import_module(m.name)
+        except ImportError:  # an optional part whose library is not installed
+            pass
+
+
 @pytest.fixture()
 def no_rig(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
     """A clean working folder and run directory; opening any rig fails the test."""
@@ -196,6 +211,10 @@ def no_rig(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
     def refuse(*a: object, **k: object) -> None:
         raise AssertionError("a rig was opened before the bad argument was refused")
 
+    # every feedrig module imported before the patch: a module first imported while it is in
+    # place (feedrig.reproduce loads its studies on first use) would keep `refuse` as its
+    # open_rig for the rest of the session
+    _import_every_module()
     monkeypatch.setattr(feedrig.rig, "open_rig", refuse)
     # one parser for all the cases (argparse parsers are reusable; building one takes ~0.1 s)
     monkeypatch.setattr(feedrig.cli, "build_parser", lambda: _PARSER)

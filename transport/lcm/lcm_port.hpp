@@ -362,6 +362,33 @@ bool decode(const lcm::ReceiveBuffer* rb, const std::string& chan, M& m, std::st
   return false;
 }
 
+// ---- what both status messages carry ------------------------------------------------
+
+// The counters both programs keep for `rig status` (lcmt_drive_status from the drive,
+// lcmt_sim_reply from the plant: the same field names in both types).
+struct PortCounters {
+  int64_t decode_errors = 0;     // messages that did not decode (each also refused)
+  int64_t requests_refused = 0;  // requests answered with an error code
+  int64_t deadline_misses = 0;   // real-time ticks that missed their deadline, since start
+};
+
+// Fills the fields both status messages share: the counters, the real-time rate [Hz],
+// the tick jitter's p50/p99/max [us] and the scheduling the program runs with.
+template <class M, class Setup>
+void fill_port_status(M& m, const PortCounters& c, double realtime_hz, const LatencyHistogram& jitter,
+                      const Setup& setup) {
+  m.decode_errors = c.decode_errors;
+  m.requests_refused = c.requests_refused;
+  m.realtime_hz = realtime_hz;
+  m.deadline_misses = c.deadline_misses;
+  m.jitter_p50_us = jitter.quantile_us(0.50);
+  m.jitter_p99_us = jitter.quantile_us(0.99);
+  m.jitter_max_us = jitter.max_us();
+  m.sched = setup.sched();
+  m.memory_locked = setup.memory_locked;
+  m.cpu = setup.cpu;
+}
+
 // Opens LCM or exits 3 with a message that points at the multicast route.
 inline void check_lcm(lcm::LCM& lcm, const char* prog, const std::string& url) {
   if (!lcm.good()) {

@@ -194,7 +194,7 @@ class FirmwareNode {
       jitter_.add_ns(rx - m.release_ns);
       const int64_t deadline = m.deadline_ns > 0 ? m.deadline_ns : m.period_ns;
       if (mono_ns() > m.release_ns + deadline) {
-        ++deadline_misses_;
+        ++counters_.deadline_misses;
         ++deadline_misses_run_;
       }
     }
@@ -303,7 +303,7 @@ class FirmwareNode {
     } else {
       r = drive_.write_params(values);
     }
-    if (!r.ok()) ++requests_refused_;
+    if (!r.ok()) ++counters_.requests_refused;
     lcmt_param_ack a{};
     a.utime = wall_us();
     a.request_id = m.request_id;
@@ -317,7 +317,7 @@ class FirmwareNode {
   }
 
   void ack(int64_t request_id, int8_t command, const Refusal& r) {
-    if (!r.ok()) ++requests_refused_;
+    if (!r.ok()) ++counters_.requests_refused;
     lcmt_drive_ack a{};
     a.utime = wall_us();
     a.request_id = request_id;
@@ -475,7 +475,7 @@ class FirmwareNode {
         c.crc32 = static_cast<int64_t>(crc);
       }
     }
-    if (c.code != FR_OK) ++requests_refused_;
+    if (c.code != FR_OK) ++counters_.requests_refused;
     pub_.publish(ch_trace_chunk_, c);
   }
 
@@ -544,23 +544,14 @@ class FirmwareNode {
     m.sensor_out_of_order = sensor_out_of_order_;
     m.sensor_gaps = sensor_gaps_;
     m.sensor_timeouts = sensor_timeouts_;
-    m.decode_errors = decode_errors_;
-    m.requests_refused = requests_refused_;
+    lcmport::fill_port_status(m, counters_, opt_.realtime_hz, jitter_, setup_);
     m.requests_handled = requests_handled_;
-    m.realtime_hz = opt_.realtime_hz;
-    m.deadline_misses = deadline_misses_;
-    m.jitter_p50_us = jitter_.quantile_us(0.50);
-    m.jitter_p99_us = jitter_.quantile_us(0.99);
-    m.jitter_max_us = jitter_.max_us();
     m.jitter_samples = jitter_.count();
     m.feedback_timeout_ms = static_cast<double>(feedback_timeout_ns_) * 1e-6;
     m.feedback_expected = feedback_expected_;
     m.feedback_losses = feedback_losses_;
     m.feedback_lost_after_ms = feedback_lost_after_ms_;
     m.run_deadline_misses = deadline_misses_run_;
-    m.sched = setup_.sched();
-    m.memory_locked = setup_.memory_locked;
-    m.cpu = setup_.cpu;
     pub_.publish(ch_status_, m);
   }
 
@@ -575,8 +566,8 @@ class FirmwareNode {
 
   // A message that does not decode: counted, and refused with a reason.
   void undecodable(const std::string& chan, const std::string& why) {
-    ++decode_errors_;
-    ++requests_refused_;
+    ++counters_.decode_errors;
+    ++counters_.requests_refused;
     Refusal r;
     r.code = FR_E_ARG;
     r.param = "message";
@@ -593,7 +584,7 @@ class FirmwareNode {
       a.params_refused = drive_.axis().params_refused;
       pub_.publish(ch_param_ack_, a);
     } else {
-      --requests_refused_;  // ack() counts it
+      --counters_.requests_refused;  // ack() counts it
       ack(-1, lcmt_drive_ack::UNDECODABLE, r);
     }
     if (!opt_.quiet) std::fprintf(stderr, "%s: %s\n", kProg, r.reason.c_str());
@@ -634,8 +625,8 @@ class FirmwareNode {
 
   // counters
   int64_t sensors_received_ = 0, sensor_duplicates_ = 0, sensor_out_of_order_ = 0, sensor_gaps_ = 0,
-          sensor_timeouts_ = 0, decode_errors_ = 0, requests_refused_ = 0, requests_handled_ = 0,
-          deadline_misses_ = 0, deadline_misses_run_ = 0;
+          sensor_timeouts_ = 0, requests_handled_ = 0, deadline_misses_run_ = 0;
+  lcmport::PortCounters counters_;  // the ones the plant keeps too
   lcmport::LatencyHistogram jitter_;
 };
 
