@@ -1,4 +1,5 @@
-"""Runs the CAN-marked tests (test_links 'can', test_can, test_rig_cmd_can, test_drive_storage, test_realtime_can, test_cia402_can) over a real SocketCAN
+"""Runs the CAN-marked tests (test_links 'can', test_can, test_rig_cmd_can, test_drive_storage, test_realtime_can, test_cia402_can,
+test_can_record) over a real SocketCAN
 bus: natively when this machine has vcan0 up (they then run in this session
 already, so this test is skipped), otherwise inside the qemu VM of
 scripts/can-vm.sh (vcan0 with the CAN FD MTU; the classic-mode tests set vcan1 to
@@ -31,7 +32,7 @@ def test_can_suite_in_vm(repo_root) -> None:  # type: ignore[no-untyped-def]
     cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--", sys.executable, "-m", "pytest", "-q", "-m", "can",
            "-p", "no:cacheprovider", "tests/host/test_links.py", "tests/host/test_can.py",
            "tests/host/test_rig_cmd_can.py", "tests/host/test_drive_storage.py", "tests/host/test_realtime_can.py",
-           "tests/host/test_cia402_can.py"]
+           "tests/host/test_cia402_can.py", "tests/host/test_can_record.py"]
     p = subprocess.run(cmd, cwd=repo_root, capture_output=True, text=True, timeout=VM_TIMEOUT_S)
     out = p.stdout + p.stderr
     tail = "\n".join(out.splitlines()[-40:])
