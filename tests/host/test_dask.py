@@ -122,3 +122,36 @@ def test_unreachable_scheduler_is_bad_input(capsys: pytest.CaptureFixture[str], 
     err = capsys.readouterr().err
     assert rc == 2 and "--dask" in err and len(err.strip().splitlines()) == 1, err
     assert time.monotonic() - t0 < 60
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path / "r"), "--dask", str(tmp_path / "no-such-scheduler.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--dask" in err and "scheduler file" in err, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_optimiser_study_on_a_local_cluster_equals_local() -> None:
+    """Study 4's runs as Dask tasks (one per algorithm and seed) give the local study's runs and
+    statistics; both workers ran some."""
+    from dataclasses import replace
+
+    from distributed import Client, LocalCluster
+
+    from feedrig.reproduce import QUICK, ReproduceConfig
+    from feedrig.reproduce.studies import study_optimisers
+
+    cfg = replace(ReproduceConfig(**QUICK), rig="paper-rigid", algorithms=("aga", "de"), seeds=3)
+
+    def strip(res: dict[str, Any]) -> dict[str, Any]:
+        runs = [{k: v for k, v in r.items() if k != "wall_s"} for r in res["runs"]]
+        return {"runs": runs, "stats": res["stats"], "rank_tests": res["rank_tests"],
+                "table3": res["table3_fitness"], "reach": res["reach_fitness"]}
+
+    local = strip(study_optimisers(cfg))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+            Client(cl) as client:
+        remote_res = study_optimisers(replace(cfg, dask=client))
+        from feedrig.reproduce import studies
+
+        seen = client.run(lambda: bool(studies._DASK_EVALS))
+    assert json.dumps(strip(remote_res), sort_keys=True) == json.dumps(local, sort_keys=True)
+    assert remote_res["evaluator"]["dask"] == "a distributed.Client"
+    assert sum(seen.values()) == 2, seen

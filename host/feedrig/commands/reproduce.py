@@ -45,6 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="count the runs reaching fitness F (default: the median best fitness of all runs)")
     p.add_argument("--workers", type=int_option("--workers", 1, 1024), default=None, metavar="N",
                    help="worker processes for the optimiser runs (default: one per core; --quick and --link can: 1)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run study 4's optimiser runs on a Dask cluster: the scheduler's tcp://HOST:PORT or its "
+                        "scheduler file (.json); the same report as a local run (docs/tuning.md)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr even on a terminal")
     add_common(p)
     p.set_defaults(func=run)
@@ -88,6 +91,10 @@ def run(args: argparse.Namespace) -> int:
         check_link_pairs(args.link, kw["workers"])
     except ValueError as e:
         raise UsageError(str(e)) from None
+    if args.dask is not None:
+        from feedrig.commands.tune import check_dask
+
+        kw["dask"] = check_dask(args)  # reachable now, and not over CAN: exit 2 otherwise
     cfg = ReproduceConfig(**{**cfg.__dict__, **kw})
     try:
         check_optimisers(cfg)

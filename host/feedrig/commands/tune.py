@@ -149,7 +149,7 @@ def check_tuning_args(args: argparse.Namespace) -> None:
         check_link_pairs(args.link, workers, len(args.payloads))
     except ValueError as e:
         raise UsageError(str(e)) from None
-    _check_dask(args)
+    check_dask(args)
 
 
 def evaluator_from_args(args: argparse.Namespace) -> Any:
@@ -165,7 +165,7 @@ def evaluator_from_args(args: argparse.Namespace) -> Any:
         raise UsageError(str(e)) from None
 
 
-def _check_dask(args: argparse.Namespace) -> Any:
+def check_dask(args: argparse.Namespace) -> Any:
     """--dask ADDRESS, checked by connecting now: an unreachable scheduler is bad input (exit 2)."""
     address = getattr(args, "dask", None)
     if address is None:

@@ -41,6 +41,9 @@ class ReproduceConfig:
     current_limits_a: tuple[float, ...] = (math.inf, 1000.0, 300.0, 100.0)
     payload_limit_a: float | None = 300.0  # study 3's sensitivity repeat; None: none
     quick: bool = False
+    #: study 4's optimiser runs on a Dask cluster: a scheduler address or file, or a distributed.Client
+    #: (None: this machine's worker processes); the result does not depend on it
+    dask: Any = None
 
     @property
     def budget(self) -> int:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import fields
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -60,6 +60,17 @@ def _trace_files(key: str, traces: Mapping[str, Any]) -> list[tuple[str, Any]]:
 # ---- the whole run ---------------------------------------------------------------------------------------
 
 
+def config_record(cfg: ReproduceConfig) -> dict[str, Any]:
+    """The configuration as the run folder records it: the budget beside it, a plug-in's class by its
+    name, a Dask client by what it is (the address when given as one)."""
+    d = {f.name: getattr(cfg, f.name) for f in fields(cfg)}
+    d["budget"] = cfg.budget
+    d["algorithms"] = [algorithm_label(a) for a in cfg.algorithms]
+    if cfg.dask is not None and not isinstance(cfg.dask, str):
+        d["dask"] = "a distributed.Client"
+    return d
+
+
 def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | None = None,
               progress: Callable[[int, int, str], None] | None = None,
               log: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -68,9 +79,7 @@ def reproduce(cfg: ReproduceConfig, out: Path, *, record: Mapping[str, Any] | No
     (out / "traces").mkdir(exist_ok=True)
     studies: dict[str, Any] = {}
     opt_runs: list[dict[str, Any]] = []
-    cfg_d = asdict(cfg)
-    cfg_d["budget"] = cfg.budget
-    cfg_d["algorithms"] = [algorithm_label(a) for a in cfg.algorithms]  # a plug-in's class by its name
+    cfg_d = config_record(cfg)
     write_json(out / "run.json", dict(record or {}) | {"config": cfg_d, "state": "running"})
     try:
         return _reproduce(cfg, out, studies, opt_runs, record=record, progress=progress, log=log)
@@ -145,9 +154,7 @@ def _reproduce(cfg: ReproduceConfig, out: Path, studies: dict[str, Any], opt_run
 
     claims = [c for k in ("step", "sine", "payload", "optimisers") for c in studies[k]["claims"]]
     timing["total"] = time.perf_counter() - t_all
-    cfg_d = asdict(cfg)
-    cfg_d["budget"] = cfg.budget
-    cfg_d["algorithms"] = [algorithm_label(a) for a in cfg.algorithms]  # a plug-in's class by its name
+    cfg_d = config_record(cfg)
     res: dict[str, Any] = {
         "kind": "reproduce", "paper": PAPER, "config": cfg_d, "run": dict(record or {}),
         "studies": studies, "claims": claims,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import signal
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -201,6 +202,50 @@ def _one_run(task: tuple[Any, int, int | None, int]) -> dict[str, Any]:
             "wall_s": time.perf_counter() - t0}
 
 
+#: this Dask worker's evaluators, by evaluator settings (opened on a run's first task, kept)
+_DASK_EVALS: dict[tuple[tuple[str, Any], ...], Any] = {}
+_DASK_LOCK = threading.Lock()
+
+
+def _dask_one_run(kw: dict[str, Any], task: tuple[Any, int, int | None, int]) -> dict[str, Any]:
+    """One tuning run on a Dask worker: the worker's evaluator for ``kw`` (one run at a time per
+    worker process, whatever its thread count: the runs share that evaluator)."""
+    global _EVAL
+    key = tuple(sorted(kw.items()))
+    with _DASK_LOCK:
+        ev = _DASK_EVALS.get(key)
+        if ev is None:
+            ev = RigEvaluator(kw["rig"], kw["link"], workers=1,
+                              **{k: v for k, v in kw.items() if k not in ("rig", "link")})
+            ev.start()
+            _DASK_EVALS[key] = ev
+        _EVAL = ev
+        try:
+            return _one_run(task)
+        finally:
+            _EVAL = None
+
+
+def _runs_on_dask(cfg: ReproduceConfig, kw: dict[str, Any], tasks: list[tuple[Any, int, int | None, int]],
+                  runs: list[dict[str, Any]], progress: Callable[[int, int, str], None] | None) -> None:
+    """Study 4's runs as Dask tasks, one per (algorithm, seed), results in task order."""
+    from feedrig.distributed import connect
+
+    client = connect(cfg.dask) if isinstance(cfg.dask, str) else cfg.dask
+    try:
+        futs = [client.submit(_dask_one_run, dict(kw), tk, pure=False) for tk in tasks]
+        for i, (tk, f) in enumerate(zip(tasks, futs)):
+            runs.append(f.result())
+            if progress:
+                progress(i + 1, len(tasks), f"{tk[0]} seed {tk[1]}")
+    except BaseException:
+        client.cancel(futs)
+        raise
+    finally:
+        if isinstance(cfg.dask, str):
+            client.close()
+
+
 def check_optimisers(cfg: ReproduceConfig) -> None:
 
     check_link_pairs(cfg.link, cfg.workers)  # one evaluator per worker process, all open at once
@@ -228,7 +273,13 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
     kw = _evaluator_kwargs(cfg)
     runs = [] if runs is None else runs  # the caller's list: it keeps the runs an interrupt cuts short
     t0 = time.perf_counter()
-    if cfg.workers <= 1:
+    if cfg.dask is not None:
+        with RigEvaluator(kw["rig"], kw["link"], workers=1, amplitude_m=kw["amplitude_m"],
+                          duration_s=kw["duration_s"], seed=kw["seed"]) as ev:
+            table3 = {g: ev.score(PAPER_TABLE3[g]).fitness for g in GAIN_SETS}
+            info = ev.describe()
+        _runs_on_dask(cfg, kw, tasks, runs, progress)
+    elif cfg.workers <= 1:
         _worker_init(dict(kw))
         try:
             table3 = {g: _EVAL.score(PAPER_TABLE3[g]).fitness for g in GAIN_SETS}
@@ -264,6 +315,8 @@ def study_optimisers(cfg: ReproduceConfig, progress: Callable[[int, int, str], N
         pool.shutdown(wait=True)
     wall = time.perf_counter() - t0
     info["workers"] = cfg.workers
+    if cfg.dask is not None:
+        info["dask"] = cfg.dask if isinstance(cfg.dask, str) else "a distributed.Client"
     algs = [algorithm_label(a) for a in cfg.algorithms]
     best = {a: [r["best_fitness"] for r in runs if r["algorithm"] == a] for a in algs}
     pooled = np.concatenate([np.asarray(v, dtype=np.float64) for v in best.values()])
