@@ -29,7 +29,10 @@ def test_can_suite_in_vm(repo_root) -> None:  # type: ignore[no-untyped-def]
     script = repo_root / "scripts" / "can-vm.sh"
     if not script.is_file():
         pytest.skip("scripts/can-vm.sh not present")
-    cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--", sys.executable, "-m", "pytest", "-q", "-m", "can",
+    # the guest's temporary files (pytest's capture files and tmp_path, the run folders) on the guest's
+    # own tmpfs: on the 9p share of the host's /tmp pytest's open-but-unlinked capture file was lost
+    # part-way through the suite (ftruncate: ENOENT), failing every test after it
+    cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--env", "TMPDIR=/dev/shm", "--", sys.executable, "-m", "pytest", "-q", "-m", "can",
            "-p", "no:cacheprovider", "tests/host/test_links.py", "tests/host/test_can.py",
            "tests/host/test_rig_cmd_can.py", "tests/host/test_drive_storage.py", "tests/host/test_realtime_can.py",
            "tests/host/test_cia402_can.py", "tests/host/test_can_record.py"]
