@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 
@@ -29,17 +30,20 @@ def test_can_suite_in_vm(repo_root) -> None:  # type: ignore[no-untyped-def]
     script = repo_root / "scripts" / "can-vm.sh"
     if not script.is_file():
         pytest.skip("scripts/can-vm.sh not present")
-    # the guest's temporary files (pytest's capture files and tmp_path, the run folders) on the guest's
-    # own tmpfs: on the 9p share of the host's /tmp pytest's open-but-unlinked capture file was lost
-    # part-way through the suite (ftruncate: ENOENT), failing every test after it
-    cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--env", "TMPDIR=/dev/shm", "--", sys.executable, "-m", "pytest", "-q", "-m", "can",
-           "-p", "no:cacheprovider", "tests/host/test_links.py", "tests/host/test_can.py",
-           "tests/host/test_rig_cmd_can.py", "tests/host/test_drive_storage.py", "tests/host/test_realtime_can.py",
-           "tests/host/test_cia402_can.py", "tests/host/test_can_record.py"]
+    # one VM boot, three pytest processes: the CiA 402 master tests and the recording test each in
+    # a process of their own (each passes alone; after the other CAN tests in the same process,
+    # pytest's capture file on the 9p share went missing: ftruncate ENOENT from the CiA 402 test on)
+    py = shlex.quote(sys.executable)
+    groups = [["tests/host/test_links.py", "tests/host/test_can.py", "tests/host/test_rig_cmd_can.py",
+               "tests/host/test_drive_storage.py", "tests/host/test_realtime_can.py"],
+              ["tests/host/test_cia402_can.py"], ["tests/host/test_can_record.py"]]
+    runs = "; ".join(f"{py} -m pytest -q -m can -p no:cacheprovider {' '.join(g)} || st=1" for g in groups)
+    cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--", "/bin/sh", "-c", f"st=0; {runs}; exit $st"]
     p = subprocess.run(cmd, cwd=repo_root, capture_output=True, text=True, timeout=VM_TIMEOUT_S)
     out = p.stdout + p.stderr
-    tail = "\n".join(out.splitlines()[-40:])
+    tail = "\n".join(out.splitlines()[-60:])
     assert p.returncode == 0, f"the CAN tests in the VM failed (status {p.returncode}):\n{tail}"
-    m = re.search(r"(\d+) passed", out)
-    assert m and int(m.group(1)) >= 20, f"the CAN tests did not run in the VM:\n{tail}"
-    assert " failed" not in out.splitlines()[-1]
+    summaries = re.findall(r"^.*\d+ passed.*$", out, re.M)
+    assert len(summaries) == len(groups), f"not every group of CAN tests ran in the VM:\n{tail}"
+    assert sum(int(re.search(r"(\d+) passed", x).group(1)) for x in summaries) >= 20, tail  # type: ignore[union-attr]
+    assert not any(" failed" in x or " error" in x for x in summaries), tail
