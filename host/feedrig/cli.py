@@ -343,8 +343,7 @@ def add_common(p: argparse.ArgumentParser, *, pair: bool = True) -> None:
     if pair:
         g.add_argument("--record", default=None, metavar="FILE",
                        help="--link lcm: record the drive link's messages into FILE, an LCM event log "
-                            "(lcm-logger's format); --link can: every frame on the interface into FILE, a "
-                            "candump -L log; read back with `feedrig replay FILE`")
+                            "(lcm-logger's format; read back with `feedrig replay FILE`)")
         g.add_argument("--attach", action="store_true",
                        help="--link lcm or can: use the pair `feedrig rig up` started instead of starting one "
                             "(its rig and payload)")
@@ -363,10 +362,10 @@ def _check_pair_options(args: argparse.Namespace) -> None:
     if getattr(args, "record", None) is not None:
         if args.command not in ("step", "sine"):
             raise UsageError(f"--record: `feedrig {args.command}` does not record (step and sine do, "
-                             "on --link lcm or can)")
-        if args.link not in ("lcm", "can"):
-            raise UsageError(f"--record: records a split link (--link lcm or --link can), not --link {args.link} "
-                             "(the linked rig runs inside the command: no bus to record)")
+                             "on --link lcm)")
+        if args.link != "lcm":
+            raise UsageError(f"--record: records the LCM drive link (--link lcm), not --link {args.link} "
+                             "(a CAN bus: candump -L, docs/field-tools.md)")
     given = [o for o, v in (("--attach", args.attach), ("--prefix", args.prefix), ("--can-if", args.can_if))
              if v not in (None, False)]
     if not given:
@@ -530,10 +529,10 @@ def rig_from_args(args: argparse.Namespace) -> Rig:
                     "plant_node": int(att["plant_node"] or 2)}
     elif getattr(args, "prefix", None) is not None:
         opts = {"prefix": args.prefix}
-    elif getattr(args, "can_if", None) is not None:
-        opts = {"can_if": args.can_if}
     if getattr(args, "record", None) is not None:
         opts["record"] = args.record
+    elif getattr(args, "can_if", None) is not None:
+        opts = {"can_if": args.can_if}
     return open_rig(args.rig, link=args.link, seed=args.seed, payload_kg=args.load_kg, **opts)
 
 

@@ -9,9 +9,6 @@ last ``DRIVE_STATUS`` before it, its test from ``TEST_MOVE``, its gains from ``P
 and its rig from ``RIG_INFO``: the same :class:`~feedrig.rig.Trace`, bit for bit, as the live
 run returned (tests/host/test_record_replay.py).
 
-A ``candump -L`` log (``--record FILE`` on ``--link can``, or ``candump -L`` on the bus) is
-read by :mod:`feedrig.can_replay`: the trace from the SDO block uploads the host read it with.
-
 A recording that does not hold a whole trace (a capture cut short, a chunk missing or
 corrupt) is an error naming what is missing, never a shorter trace.
 """
@@ -20,12 +17,12 @@ from __future__ import annotations
 
 import os
 import struct
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
 
-from feedrig.recorded import RecordedRun, ReplayError
 from feedrig.rig import Trace
 
 __all__ = ["ReplayError", "RecordedRun", "read_recording", "read_lcm_log", "recording_format", "LCM_LOG_MAGIC"]
@@ -43,6 +40,21 @@ _SUFFIX_TYPES = {
     "ACTUATION": "lcmt_actuation",
 }
 _GAIN_NAMES = ("ki", "ti_s", "kv", "tv_s", "kp")
+
+
+class ReplayError(ValueError):
+    """A recording that cannot be read back whole (exit 2: bad input)."""
+
+
+@dataclass
+class RecordedRun:
+    """One run of a recording: its trace and what the log says about it."""
+
+    trace: Trace
+    prefix: str
+    test: dict[str, Any]
+    events: int = 0
+    params: dict[str, float] = field(default_factory=dict)
 
 
 def recording_format(path: str | os.PathLike[str]) -> str:
@@ -66,9 +78,8 @@ def read_recording(path: str | os.PathLike[str]) -> list[RecordedRun]:
     fmt = recording_format(path)
     if fmt == "lcm":
         return read_lcm_log(path)
-    from feedrig.can_replay import read_candump_log
-
-    return read_candump_log(path)
+    raise ReplayError(f"replay: {path}: a candump -L log; replaying a CAN recording into a trace is not "
+                      "supported yet (decode it with cantools decode and the project's DBC, docs/field-tools.md)")
 
 
 def _events(path: Path) -> Iterator[tuple[int, str, bytes]]:

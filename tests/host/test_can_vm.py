@@ -1,5 +1,4 @@
-"""Runs the CAN-marked tests (test_links 'can', test_can, test_rig_cmd_can, test_drive_storage, test_realtime_can, test_cia402_can,
-test_can_record) over a real SocketCAN
+"""Runs the CAN-marked tests (test_links 'can', test_can, test_rig_cmd_can, test_drive_storage, test_realtime_can, test_cia402_can) over a real SocketCAN
 bus: natively when this machine has vcan0 up (they then run in this session
 already, so this test is skipped), otherwise inside the qemu VM of
 scripts/can-vm.sh (vcan0 with the CAN FD MTU; the classic-mode tests set vcan1 to
@@ -30,14 +29,13 @@ def test_can_suite_in_vm(repo_root) -> None:  # type: ignore[no-untyped-def]
     script = repo_root / "scripts" / "can-vm.sh"
     if not script.is_file():
         pytest.skip("scripts/can-vm.sh not present")
-    # one VM boot, three pytest processes (the CiA 402 master tests and the recording test each in
-    # a process of their own), and the guest's temporary files on its tmpfs (TMPDIR=/dev/shm): on the
+    # one VM boot, two pytest processes (the CiA 402 master tests in a process of their own), and the guest's temporary files on its tmpfs (TMPDIR=/dev/shm): on the
     # 9p share of the host's /tmp pytest's capture file went missing in the CiA 402 test (ftruncate:
     # ENOENT); with TMPDIR on the tmpfs that file passes
     py = shlex.quote(sys.executable)
     groups = [["tests/host/test_links.py", "tests/host/test_can.py", "tests/host/test_rig_cmd_can.py",
                "tests/host/test_drive_storage.py", "tests/host/test_realtime_can.py"],
-              ["tests/host/test_cia402_can.py"], ["tests/host/test_can_record.py"]]
+              ["tests/host/test_cia402_can.py"]]
     runs = "; ".join(f"{py} -m pytest -q -m can -p no:cacheprovider {' '.join(g)} || st=1" for g in groups)
     cmd = [str(script), "--timeout", str(VM_TIMEOUT_S - 60), "--env", "TMPDIR=/dev/shm", "--", "/bin/sh", "-c", f"st=0; {runs}; exit $st"]
     p = subprocess.run(cmd, cwd=repo_root, capture_output=True, text=True, timeout=VM_TIMEOUT_S)

@@ -163,7 +163,7 @@ CASES: dict[str, list[tuple[str, list[str]]]] = {
 for _cmd in CASES:
     if _cmd not in ("joint-id", "score", "replay"):  # no --seed / --rig of the common options
         CASES[_cmd] = CASES[_cmd] + _common(_cmd)
-# --run-dir (every command with the common options) and --record (step and sine, --link lcm or can)
+# --run-dir (every command with the common options) and --record (step and sine, --link lcm)
 for _cmd in ("step", "sine", "rig", "tune"):
     CASES[_cmd] = CASES[_cmd] + [("--run-dir", ["--run-dir", "/proc/feedrig-x"]),
                                  ("--run-dir", ["--run-dir", "{file}"])]
@@ -171,7 +171,7 @@ for _cmd in ("step", "sine"):
     CASES[_cmd] = CASES[_cmd] + [("--record", ["--record", "/nonexistent_dir/r.lcmlog", "--link", "lcm"]),
                                  ("--record", ["--record", "{dir}", "--link", "lcm"]),
                                  ("--record", ["--record", "r.lcmlog"]),  # --link linked
-                                 ("--record", ["--record", "/nonexistent_dir/r.log", "--link", "can"])]
+                                 ("--record", ["--record", "r.lcmlog", "--link", "can"])]
 CASES["tune"] = CASES["tune"] + [("--record", ["--record", "r.lcmlog"])]
 
 _PARSER = build_parser()

@@ -135,11 +135,11 @@ def test_replay_refuses_what_is_not_a_recording(tmp_path: Path, capsys: pytest.C
         rc = main(argv)
         _, err = capsys.readouterr()
         assert rc == 2 and len(err.strip().splitlines()) == 1 and "replay:" in err
-    dump = tmp_path / "run.log"  # a candump -L log without a trace read-back (tests/host/test_can_record.py)
+    dump = tmp_path / "run.log"  # a candump -L log: named as such, not read as an empty recording
     dump.write_text("(1.500000) vcan0 701#05\n")
     rc = main(["replay", str(dump)])
     _, err = capsys.readouterr()
-    assert rc == 2 and "no trace read-back" in err and "candump -L" in err
+    assert rc == 2 and "candump -L" in err and "not supported" in err
     rc = main(["step", "--gains", "non_optimized", "--record", str(tmp_path / "r.lcmlog")])  # --link linked
     _, err = capsys.readouterr()
     assert rc == 2 and "--record" in err

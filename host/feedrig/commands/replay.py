@@ -1,5 +1,5 @@
-"""feedrig replay: a recorded run (``--record FILE``, an lcm-logger capture or a ``candump -L``
-log) back into its trace and metrics (feedrig.replay, feedrig.can_replay)."""
+"""feedrig replay: a recorded run (``--record FILE``, or an lcm-logger capture) back into its
+trace and metrics (feedrig.replay)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,9 @@ from feedrig.cli import UsageError, emit, int_option
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("replay", help="read a recorded run (LCM event log or candump -L log) back into its trace and "
-                                            "metrics")
+    p = sub.add_parser("replay", help="read a recorded run (LCM event log) back into its trace and metrics")
     p.add_argument("file", metavar="FILE",
-                   help="an LCM event log (`feedrig step --link lcm --record FILE`, or lcm-logger on the drive "
-                        "link) or a candump -L log (`feedrig step --link can --record FILE`, or candump -L)")
+                   help="an LCM event log: `feedrig step --link lcm --record FILE`, or lcm-logger on the drive link")
     p.add_argument("--run", type=int_option("--run", 1, 1_000_000), default=None, metavar="N",
                    help="only the N-th run of the recording (1-based; default: all)")
     p.add_argument("--trace-out", metavar="FILE.csv", help="write the run's trace as CSV (one run: give --run N "
@@ -37,10 +35,9 @@ def _metrics(trace: Any) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from feedrig.commands._common import table
-    from feedrig.replay import ReplayError, read_recording, recording_format
+    from feedrig.replay import ReplayError, read_recording
 
     try:
-        fmt = recording_format(args.file)
         runs = read_recording(args.file)
     except ReplayError as e:
         raise UsageError(str(e)) from None
@@ -55,8 +52,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--trace-out: the recording holds {len(runs)} runs: choose one with --run N")
         chosen[0][1].trace.to_csv(args.trace_out)
     out_runs = []
-    unit = "LCM events" if fmt == "lcm" else "CAN frames"
-    lines = [f"{args.file}: {len(runs)} run(s) in {runs[0].events} {unit}"]
+    lines = [f"{args.file}: {len(runs)} run(s) in {runs[0].events} LCM events"]
     for i, r in chosen:
         m = _metrics(r.trace)
         rec = {"run": i, "prefix": r.prefix, "test": r.test, "n_samples": r.trace.n_samples,
@@ -64,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
                "sample_period_s": r.trace.sample_period_s, "faults": list(r.trace.faults),
                "gains": r.trace.metadata.get("gains"), "rig": r.trace.metadata.get("rig"), "metrics": m}
         out_runs.append(rec)
-        where = f"on {rec['rig']} (prefix {r.prefix})" if fmt == "lcm" else f"on {r.prefix}"
-        lines.append(f"run {i}: {r.test.get('kind', '?')} {where}, "
+        lines.append(f"run {i}: {r.test.get('kind', '?')} on {rec['rig']} (prefix {r.prefix}), "
                      f"{rec['n_samples']} samples every {rec['sample_period_s']:.6g} s"
                      + (f", faults: {', '.join(rec['faults'])}" if rec["faults"] else ""))
         meta = ("payload_kg", "seed", "sample_period_s", "decimation")
@@ -73,6 +68,6 @@ def run(args: argparse.Namespace) -> int:
                 if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in meta]
         if rows:
             lines.append(table(rows))
-    emit(args, {"file": str(args.file), "format": fmt, "events": runs[0].events, "n_runs": len(runs),
+    emit(args, {"file": str(args.file), "format": "lcm", "events": runs[0].events, "n_runs": len(runs),
                 "runs": out_runs}, "\n".join(lines))
     return 0

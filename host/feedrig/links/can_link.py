@@ -39,7 +39,6 @@ import numpy as np
 from feedrig import resources
 from feedrig.errors import LinkError
 from feedrig.links import procs
-from feedrig.links.can_record import CanRecorder
 from feedrig.links.can_pair import CAN_MODES, CanProcessPair, program, recorded_can_mode
 from feedrig.links.base import STATUS_KEYS, Refusal, TraceChunk, refusal
 from feedrig.links.can_protocol import (CAUSES, FR_E_ARG, FR_E_NAN, FR_E_NOT_INTEGER, FR_E_RANGE, FR_E_STATE,
@@ -101,8 +100,7 @@ class CanLink:
     ``fw_sdo_timeout_ms``: how long the drive it starts waits for this client's next SDO frame
     (a block's acknowledgement) before aborting the transfer (0x05040000); by default
     ``timeout_s``, so that server and client give up alike (a drive that is attached to keeps its
-    own, 5 s unless started otherwise). ``record``: every frame on ``can_if`` into this ``candump -L`` log
-    (:mod:`feedrig.links.can_record`; ``feedrig replay`` reads it back)."""
+    own, 5 s unless started otherwise)."""
 
     name = "can"
 
@@ -114,7 +112,7 @@ class CanLink:
                  drive_params: str | os.PathLike[str] | None = None,
                  feedback_timeout_ms: float | None = None, realtime_hz: float | None = None,
                  rt_priority: int = 0, rt: procs.RealtimeOptions | None = None, sync: str = "own",
-                 sync_period_us: float | None = None, record: str | os.PathLike[str] | None = None) -> None:
+                 sync_period_us: float | None = None) -> None:
         import can
         import canopen
         import cantools
@@ -164,7 +162,6 @@ class CanLink:
         self._probe = 0  # the next of _RESYNC_PROBES
         self._pause = time.sleep  # between resynchronisation attempts (a test's fake drive replaces it)
         self.pair: CanProcessPair | None = None
-        self._recorder: CanRecorder | None = None
         if not can_available(can_if):
             raise LinkError(f"can: no SocketCAN interface {can_if} up on this machine (this kernel may have no CAN "
                             "support: run the command inside scripts/can-vm.sh, see docs/can-vm.md)")
@@ -188,7 +185,6 @@ class CanLink:
             self._stop_pair()
             raise LinkError(f"can: cannot open {can_if}: {e}") from None
         try:
-            self._recorder = CanRecorder(can_if, record, fd=can_mode == "fd") if record is not None else None
             self._setup(canopen)
         except BaseException:
             self.close()
@@ -781,8 +777,6 @@ class CanLink:
         if self._closed:
             return
         self._closed = True
-        if self._recorder is not None:  # the last answers first, then the log is closed
-            self._recorder.close()
         try:
             self.network.disconnect()
         except Exception:  # noqa: BLE001
