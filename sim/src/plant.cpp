@@ -508,18 +508,16 @@ void Plant::sample_interferometer() {
   aux_ = quantise(x, ifm_res_);
 }
 
-void Plant::step(const fr_actuation_t& act) {
-  if (!segs_.empty()) {
-    step_scheduled(act);
-    return;
-  }
+// The tick's input vector before the force terms: the inverter voltage (NaN -> 0, clamped to
+// the bus, less the dead-time drop) and the external force; an open winding (drive disabled)
+// zeroes the current and the inverter state. Counts a tick mismatch. Shared by step() and
+// step_scheduled().
+InputVector Plant::drive_input(const fr_actuation_t& act) {
   if (act.tick != static_cast<std::uint32_t>(tick_)) ++tick_mismatches_;
-  const bool on = act.enable != 0;
   const int ii = 2 * n_;
-
   InputVector u;
   u[0] = 0.0;
-  if (on) {
+  if (act.enable != 0) {
     double v = act.voltage_cmd_v;
     if (std::isnan(v)) v = 0.0;
     v = std::clamp(v, -u_max_v_, u_max_v_);
@@ -534,6 +532,17 @@ void Plant::step(const fr_actuation_t& act) {
   u[1] = f_ext_;
   u[2] = 0.0;
   u[3] = 0.0;
+  return u;
+}
+
+void Plant::step(const fr_actuation_t& act) {
+  if (!segs_.empty()) {
+    step_scheduled(act);
+    return;
+  }
+  const bool on = act.enable != 0;
+  const int ii = 2 * n_;
+  InputVector u = drive_input(act);
   if (force_inputs_) {  // one test for the paper rigs, which have none of these
     // detent A sin(...) plus the thrust ripple k_r i sin(...) (k_r = 0: exactly A sin)
     if (ripple_on_) u[2] = (ripple_a_ + ripple_kr_ * x_[ii]) * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
@@ -597,27 +606,9 @@ void Plant::locate_on_stroke() {
 // Karnopp / LuGre solves see the guide functional of the tick start and the
 // blended guide-force column, consistent with the state they produce.
 void Plant::step_scheduled(const fr_actuation_t& act) {
-  if (act.tick != static_cast<std::uint32_t>(tick_)) ++tick_mismatches_;
   const bool on = act.enable != 0;
   const int ii = 2 * n_;
-
-  InputVector u;
-  u[0] = 0.0;
-  if (on) {
-    double v = act.voltage_cmd_v;
-    if (std::isnan(v)) v = 0.0;
-    v = std::clamp(v, -u_max_v_, u_max_v_);
-    if (dead_time_gain_v_ > 0.0) {
-      v -= dead_time_gain_v_ * std::clamp(x_[ii] / dead_time_band_a_, -1.0, 1.0);
-    }
-    u[0] = v;
-  } else {
-    x_[ii] = 0.0;
-    x_[ii + 1] = 0.0;
-  }
-  u[1] = f_ext_;
-  u[2] = 0.0;
-  u[3] = 0.0;
+  InputVector u = drive_input(act);
   if (ripple_on_) u[2] = (ripple_a_ + ripple_kr_ * x_[ii]) * std::sin(ripple_k_ * motor_position_m() + ripple_phase_);
 
   const detail::StrokeSegment& g0 = segs_[static_cast<std::size_t>(seg_j_)];

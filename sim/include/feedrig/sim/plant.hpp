@@ -273,6 +273,7 @@ class Plant {
 
  private:
   void step_scheduled(const fr_actuation_t& a);
+  InputVector drive_input(const fr_actuation_t& a);
   void locate_on_stroke();
   ModeVector shape_here(const std::string& point) const;  // the point's shape at the table's position  // seg_j_, seg_a_ and the blended shapes at the current x_
   std::vector<detail::StrokeSegment> segs_;
