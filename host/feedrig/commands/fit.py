@@ -78,8 +78,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace) -> int:
     from feedrig.fit import FrfData, fit_rig, read_frf
-    from feedrig.rig import Trace
-    from feedrig.trace_csv import TraceCsvError
     from feedrig.tuning_outputs import default_run_dir, write_json
 
     if args.link != "linked":
@@ -101,15 +99,9 @@ def run(args: argparse.Namespace) -> int:
             frf_data = read_frf(args.frf, args.frf_loop, args.frf_response)
         except ValueError as e:
             raise UsageError(f"--{e}") from None
-    trace = None
-    path = None if args.trace is None else Path(args.trace)
-    if path is not None:
-        if path.is_dir():
-            raise UsageError(f"--trace: {path} is a folder, expected a CSV file")
-        try:
-            trace = Trace.from_csv(path)
-        except TraceCsvError as e:
-            raise UsageError(f"--trace: {e}") from None
+    from feedrig.commands.score import read_trace_option
+
+    trace = None if args.trace is None else read_trace_option(args.trace)
     show = not args.json and sys.stderr.isatty()
 
     def progress(n: int, rms_m: float) -> None:
@@ -131,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     rig_out = out / "calibrated.toml"
     shutil.copyfile(res.rig_file or "", rig_out)
     result: dict[str, Any] = res.as_dict()
-    result.update({"rig_file": str(rig_out), "trace_file": None if path is None else str(path),
+    result.update({"rig_file": str(rig_out), "trace_file": None if args.trace is None else str(Path(args.trace)),
                    "frf_file": args.frf, "run_dir": str(out)})
     write_json(out / "fit.json", result)
     if trace is not None:

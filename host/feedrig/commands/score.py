@@ -7,6 +7,7 @@ current_a]``, docs/research.md) scores as the drive's own step would."""
 from __future__ import annotations
 
 import argparse
+from typing import Any
 from pathlib import Path
 
 from feedrig.cli import UsageError, emit, float_option
@@ -29,26 +30,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from feedrig.analysis import step_report
-    from feedrig.commands.step import step_text
+def read_trace_option(value: str) -> Any:
+    """``--trace FILE.csv`` read into a Trace (the project's CSV or the generic layout); a folder or a
+    bad file is a usage error naming the option, the file, and the row and column."""
     from feedrig.rig import Trace
     from feedrig.trace_csv import TraceCsvError
 
-    path = Path(args.trace)
+    path = Path(value)
     if path.is_dir():
         raise UsageError(f"--trace: {path} is a folder, expected a CSV file")
     try:
-        trace = Trace.from_csv(path)
+        return Trace.from_csv(path)
     except TraceCsvError as e:
         raise UsageError(f"--trace: {e}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from feedrig.analysis import step_report
+    from feedrig.commands.step import step_text
+    trace = read_trace_option(args.trace)
     if args.faulted:
         trace.faults = ["faulted (given by --faulted)"]
     rep = step_report(trace, amplitude_m=args.amplitude)
-    rep["trace_file"] = str(path)
+    rep["trace_file"] = str(Path(args.trace))
     rep["csv_layout"] = trace.metadata["csv_layout"]
     rep["samples"] = trace.n_samples
-    text = step_text(rep) + f"\ntrace: {path} ({rep['csv_layout']} layout, {trace.n_samples} samples, " \
+    text = step_text(rep) + f"\ntrace: {args.trace} ({rep['csv_layout']} layout, {trace.n_samples} samples, " \
                             f"{trace.sample_period_s:.6g} s apart)"
     emit(args, rep, text)
     return 0
